@@ -1,0 +1,31 @@
+# The paper's simulation study, Table 1 exactly (see docs/theory.md and docs/paper_reproduction.md).
+# Ideal plant (no motors, no limits), the paper's gains, nominal vs true parameters, the printed
+# reference and initial state, torque output, controller at 1 kHz.
+name: paper
+description: Table 1 of the paper, literally
+vehicle: vehicles/paper_table1.yaml          # TRUE vehicle: m = 3.5 kg, I = 0.045 kg m^2, g = 9.8
+controller:
+  type: asmc
+  output: torque
+  rate_hz: 1000
+  nominal:                                   # what the controller is told (Table 1 "Nominal Value")
+    mass_kg: 3.0
+    inertia_kg_m2: [0.039, 0.039, 0.039]
+    gravity_m_s2: 9.8
+  bounds:                                    # Table 1 gives none; our choice: wide, containing the truth
+    mass_kg: [2.0, 5.0]
+    inertia_kg_m2: [0.02, 0.08]
+  limits: {}                                 # the paper's plant has no actuator limits
+  gains:
+    asmc: {c: 0.2, k_s: 10, k_omega: 15, k_q: 15, k_beta: 10, gamma: 2, alpha: 4}   # Table 1
+    smc:  {c: 0.2, k_s: 10, k_omega: 15, k_q: 15, k_beta: 10}                       # same law, no adaptation
+mission:
+  trajectory: {type: paper}                  # P_d = [-5 sin(pi t/2), 2.5 sin(pi t/2), -0.5 t] m, as printed
+initial_state:
+  position_m: [1, 3, 2]
+  velocity_m_s: [0, 0, 0]
+  attitude_xyzw: [0, 0, 0, 1]
+  body_rates_rad_s: [0, 0, 0]
+sim:
+  duration_s: 20
+  disturbance: none                          # `--disturbance paper` adds d(t) = [0.5 sin .5t, 0.5 cos .5t, 0.3] N

@@ -1,0 +1,321 @@
+"""Adaptive sliding-mode control (ASMC) of a quadrotor: position and attitude loops of the paper, corrected.
+
+Equation references are to the paper (../shared/paper) and to docs/theory.md, which gives the corrected
+derivation (its eq. numbers, "A1".."A12", are used below).  In short, with R = R_bi:
+
+  position  (A1)  e = P - P_d,  S = c e + e_dot
+            (A2)  h = c e_dot + g e3 - P_d_ddot
+            (A3)  F = k_s sat(S) + m_hat h                       sat(.) bounds |S| (inactive in Table 1)
+            (A4)  m_hat_dot = Proj(gamma S^T h)  onto [m_min, m_max]
+            (A5)  T, Q_d from F with yaw and limits                    (offboard/control/thrust_attitude.py)
+  attitude  (A6)  Q~ = Q_d^-1 (x) Q (Hamilton), sign chosen so eta~ >= 0 (shorter rotation, no unwinding)
+            (A7)  Omega~ = Omega - R(Q~)^T Omega_d
+            (A8)  Pi = -2 R(Q_d) (eta~ I + S(q~)) S(e3)   so that (R(Q) - R(Q_d)) e3 = Pi q~
+            (A9)  beta = -k_beta q~ + sat((T / k_q) Pi^T sat(S))    X = Omega~ - beta
+            (A10) M = S(Omega) I_hat Omega - I_hat S(Omega~) R(Q~)^T Omega_d + I_hat R(Q~)^T Omega_d_dot
+                      + I_hat beta_dot - k_Omega X - k_q q~
+            (A11) I_hat_dot = Proj(-alpha [diag(Omega) S(Omega)^T X - diag(X) S(Omega~) R(Q~)^T Omega_d
+                                        + diag(X) R(Q~)^T Omega_d_dot + diag(X) beta_dot])
+            (A12) body-rate output: Omega_c = R(Q~)^T Omega_d + beta   (the rate that makes X = 0)
+
+Omega_d, Omega_d_dot and beta_dot are analytic (docs/theory.md, "Derivatives"): F_dot and F_ddot follow from
+differentiating (A3) along the model  v_dot = g e3 - T R(Q) e3 / m_hat  (certainty equivalence: the unknown
+mass is replaced by its estimate; the unknown disturbance by zero), and are pushed through (A5) as jets.
+
+The numerical work is one numba kernel, ``_asmc_kernel``; the class around it holds the parameters and the
+estimates (inspectable: ``m_hat``, ``I_hat``) and builds the Command.  No clock, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from offboard.config import Section
+from offboard.control.base import Command, Controller, ControllerSetup, Diagnostics
+from offboard.control.thrust_attitude import force_to_attitude, jet_clip_norm
+from offboard.math.projection import projected_step
+from offboard.math.rotations import quat_conj, quat_mul, rot_bi, skew
+from offboard.state import Reference, VehicleState
+
+# layout of the kernel's flat output array
+# out[31:37] flags: thrust_sat, tilt_sat, rate_sat, torque_sat, adapting_m, adapting_I
+# out[37:52] internals: Omega_d, Omega_d_dot (desired frame), beta, beta_dot, F_dot
+
+
+@dataclass(frozen=True)
+class ASMCGains:
+    """Gains of the ASMC (paper Table 1 names).
+
+    c [1/s]: sliding-surface slope; k_s [N s/m]: position gain; k_omega [N m s]: attitude-rate gain;
+    k_q [N m]: attitude gain; k_beta [1/s]: attitude-error rate gain; gamma: mass adaptation gain;
+    alpha: inertia adaptation gain; s_max [m/s]: bound on |S| where it enters F and beta (inf = off);
+    coupling_max [rad/s]: bound on |(T/k_q) Pi^T S| (inf = off); adapt: false gives the fixed-parameter SMC.
+    """
+
+    c: float = 0.2
+    k_s: float = 10.0
+    k_omega: float = 15.0
+    k_q: float = 15.0
+    k_beta: float = 10.0
+    gamma: float = 2.0
+    alpha: float = 4.0
+    s_max: float = math.inf
+    coupling_max: float = math.inf
+    adapt: bool = True
+
+    @staticmethod
+    def from_section(sec: Section | None, adapt_default: bool = True) -> "ASMCGains":
+        if sec is None:
+            return ASMCGains(adapt=adapt_default)
+        sec.check_keys({"c", "k_s", "k_omega", "k_q", "k_beta", "gamma", "alpha", "s_max", "coupling_max",
+                        "adapt"})
+        d = ASMCGains()
+
+        def opt_inf(key):
+            v = sec.raw(key, None)
+            if v is None or (isinstance(v, str) and v.lower() in ("inf", "none", "off")):
+                return math.inf
+            return sec.positive(key)
+
+        return ASMCGains(
+            c=sec.positive("c", d.c),
+            k_s=sec.positive("k_s", d.k_s),
+            k_omega=sec.positive("k_omega", d.k_omega),
+            k_q=sec.positive("k_q", d.k_q),
+            k_beta=sec.positive("k_beta", d.k_beta),
+            gamma=sec.number("gamma", d.gamma, lo=0.0),
+            alpha=sec.number("alpha", d.alpha, lo=0.0),
+            s_max=opt_inf("s_max"),
+            coupling_max=opt_inf("coupling_max"),
+            adapt=sec.boolean("adapt", adapt_default),
+        )
+
+
+@njit(cache=True)
+def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, est, par, lim, torque_mode, dt):
+    """One ASMC update.  par = [c, k_s, k_omega, k_q, k_beta, gamma, alpha, s_max, coupling_max, g,
+    adapt_m, adapt_I, m_lo, m_hi, I_lo, I_hi]; lim = [t_min, t_max, tilt_max, rate_max x3, torque_max x3];
+    est = [m_hat, I1, I2, I3] (not modified).  Returns (out, new_est)."""
+    c, k_s, k_om, k_q, k_b, gam, alp, s_max, cpl_max, g = (par[0], par[1], par[2], par[3], par[4], par[5],
+                                                            par[6], par[7], par[8], par[9])
+    m_hat = est[0]
+    I_hat = est[1:4]
+    out = np.zeros(52)
+    e3 = np.array([0.0, 0.0, 1.0])
+
+    # ---- position loop (A1-A4)
+    e = p - rp
+    ed = v - rv
+    S = c * e + ed
+    h = c * ed + g * e3 - ra
+    mdot = gam * (S @ h) if par[10] > 0.5 else 0.0
+    if (m_hat >= par[13] and mdot > 0.0) or (m_hat <= par[12] and mdot < 0.0):
+        mdot = 0.0  # Proj (A4)
+
+    # thrust from the value of F (needed by the model acceleration)
+    Sj = np.zeros((3, 3))
+    Sj[0] = S
+    Sb0, s_sat = jet_clip_norm(Sj, s_max)
+    F0 = np.zeros((3, 3))
+    F0[0] = k_s * Sb0[0] + m_hat * h
+    T0, qd0, _, _, _, _, _ = force_to_attitude(F0, yaw3, lim[2], lim[0], lim[1])
+    R = rot_bi(q)
+    b3 = R[:, 2].copy()
+    # model acceleration and its derivative (certainty equivalence, m -> m_hat)
+    acc = g * e3 - (T0[0] / m_hat) * b3
+    edd = acc - ra
+    Sd = c * ed + edd
+    hd = c * edd - rj
+    Sj[1] = Sd
+    Sb1, _ = jet_clip_norm(Sj, s_max)
+    F1 = F0.copy()
+    F1[1] = k_s * Sb1[1] + mdot * h + m_hat * hd
+    T1, _, _, _, _, _, _ = force_to_attitude(F1, yaw3, lim[2], lim[0], lim[1])
+    # jerk of the vehicle: d/dt(-T R e3 / m) = -(T_dot b3 + T R S(Omega) e3) / m
+    wxe3 = np.array([w[1], -w[0], 0.0])  # S(Omega) e3
+    jerk = -(T1[1] * b3 + T1[0] * (R @ wxe3)) / m_hat
+    eddd = jerk - rj
+    Sdd = c * edd + eddd
+    hdd = c * eddd - rs
+    mddot = gam * (Sd @ h + S @ hd) if mdot != 0.0 else 0.0
+    Sj[2] = Sdd
+    Sb, _ = jet_clip_norm(Sj, s_max)
+    Fj = F1.copy()
+    Fj[2] = k_s * Sb[2] + mddot * h + 2.0 * mdot * hd + m_hat * hdd
+    T, qd, wd, dwd, Fl, tilt_sat, thrust_sat = force_to_attitude(Fj, yaw3, lim[2], lim[0], lim[1])
+
+    # ---- attitude loop (A6-A12)
+    qe = quat_mul(quat_conj(qd), q)
+    if qe[3] < 0.0:
+        qe = -qe
+    qv = qe[:3].copy()
+    eta = qe[3]
+    Re = rot_bi(qe)
+    wd_b = Re.T @ wd  # Omega_d expressed in the body frame
+    dwd_b = Re.T @ dwd
+    we = w - wd_b  # (A7)
+    A = skew(qv)
+    for i in range(3):
+        A[i, i] += eta
+    Rd = rot_bi(qd)
+    Se3 = skew(e3)
+    Pi = -2.0 * (Rd @ A @ Se3)  # (A8)
+    qv_d = 0.5 * (A @ we)
+    eta_d = -0.5 * (qv @ we)
+    Ad = skew(qv_d)
+    for i in range(3):
+        Ad[i, i] += eta_d
+    Pid = -2.0 * (Rd @ skew(wd) @ A @ Se3 + Rd @ Ad @ Se3)
+    # coupling term kappa = (T / k_q) Pi^T sat(S) and its derivative
+    kap = np.zeros((3, 3))
+    kap[0] = (T[0] / k_q) * (Pi.T @ Sb[0])
+    kap[1] = (T[1] * (Pi.T @ Sb[0]) + T[0] * (Pid.T @ Sb[0] + Pi.T @ Sb[1])) / k_q
+    kapb, cpl_sat = jet_clip_norm(kap, cpl_max)
+    beta = -k_b * qv + kapb[0]  # (A9)
+    beta_d = -k_b * qv_d + kapb[1]
+    X = we - beta
+
+    Iw = I_hat * w
+    wxIw = np.array([w[1] * Iw[2] - w[2] * Iw[1], w[2] * Iw[0] - w[0] * Iw[2], w[0] * Iw[1] - w[1] * Iw[0]])
+    a_t = skew(we) @ wd_b  # S(Omega~) R(Q~)^T Omega_d
+    M = wxIw - I_hat * a_t + I_hat * dwd_b + I_hat * beta_d - k_om * X - k_q * qv  # (A10)
+    rates = wd_b + beta  # (A12)
+
+    rate_sat = False
+    torque_sat = False
+    for i in range(3):
+        if rates[i] > lim[3 + i]:
+            rates[i] = lim[3 + i]
+            rate_sat = True
+        elif rates[i] < -lim[3 + i]:
+            rates[i] = -lim[3 + i]
+            rate_sat = True
+        if M[i] > lim[6 + i]:
+            M[i] = lim[6 + i]
+            torque_sat = True
+        elif M[i] < -lim[6 + i]:
+            M[i] = -lim[6 + i]
+            torque_sat = True
+
+    # ---- adaptation (A4, A11), frozen while any output saturates
+    inner_sat = torque_sat if torque_mode else rate_sat
+    saturated = thrust_sat or tilt_sat or inner_sat
+    new_est = est.copy()
+    adapting_m = False
+    adapting_I = False
+    if not saturated and par[10] > 0.5:
+        lo = np.array([par[12]])
+        hi = np.array([par[13]])
+        new_est[0:1] = projected_step(est[0:1], np.array([mdot]), dt, lo, hi)
+        adapting_m = mdot != 0.0
+    if not saturated and torque_mode and par[11] > 0.5:
+        wsx = np.array([w[1] * X[2] - w[2] * X[1], w[2] * X[0] - w[0] * X[2], w[0] * X[1] - w[1] * X[0]])
+        # diag(Omega) S(Omega)^T X = Omega * (X x Omega) = -Omega * (Omega x X)
+        Idot = -alp * (-w * wsx - X * a_t + X * dwd_b + X * beta_d)
+        lo3 = np.full(3, par[14])
+        hi3 = np.full(3, par[15])
+        new_est[1:4] = projected_step(est[1:4], Idot, dt, lo3, hi3)
+        adapting_I = True
+
+    out[0] = T[0]
+    out[1:4] = rates
+    out[4:7] = M
+    out[7:11] = qd
+    out[11:14] = e
+    out[14:17] = S
+    out[17:20] = X
+    out[20:24] = qe
+    out[24:27] = Fl
+    out[27:31] = est
+    out[31] = thrust_sat
+    out[32] = tilt_sat
+    out[33] = rate_sat
+    out[34] = torque_sat
+    out[35] = adapting_m
+    out[36] = adapting_I
+    out[37:40] = wd
+    out[40:43] = dwd
+    out[43:46] = beta
+    out[46:49] = beta_d
+    out[49:52] = F1[1]
+    return out, new_est
+
+
+class ASMC(Controller):
+    """The paper's adaptive sliding-mode controller (position + attitude), corrected per docs/theory.md.
+
+    ``m_hat`` [kg] and ``I_hat`` [kg m^2] (diagonal) are the current estimates; they start at the nominal
+    values of the setup and stay inside its bounds.  Output: thrust + torque (``setup.output == "torque"``)
+    or thrust + body rates (``"rates"``; inertia adaptation is then not used and I_hat stays nominal).
+    """
+
+    name = "asmc"
+    adaptive = True
+
+    def __init__(self, setup: ControllerSetup, gains: Section | ASMCGains | None = None):
+        super().__init__(setup)
+        if isinstance(gains, ASMCGains):
+            self.gains = gains
+        else:
+            self.gains = ASMCGains.from_section(gains, adapt_default=self.adaptive)
+        gn = self.gains
+        lim = setup.limits
+        self._par = np.array([
+            gn.c, gn.k_s, gn.k_omega, gn.k_q, gn.k_beta, gn.gamma, gn.alpha, gn.s_max, gn.coupling_max,
+            setup.gravity_m_s2, 1.0 if gn.adapt else 0.0, 1.0 if gn.adapt else 0.0,
+            setup.mass_bounds_kg[0], setup.mass_bounds_kg[1],
+            setup.inertia_bounds_kg_m2[0], setup.inertia_bounds_kg_m2[1],
+        ])
+        self._lim = np.array([lim.thrust_n[0], lim.thrust_n[1], lim.tilt_max_rad, *lim.rate_max_rad_s,
+                              *lim.torque_max_nm], dtype=np.float64)
+        self._torque_mode = setup.output == "torque"
+        self._dt = setup.dt
+        self._est = np.empty(4)
+        self._out = np.zeros(52)
+        self.reset(None)
+
+    # estimates, inspectable
+    @property
+    def m_hat(self) -> float:
+        return float(self._est[0])
+
+    @property
+    def I_hat(self) -> np.ndarray:
+        return self._est[1:4].copy()
+
+    @property
+    def internals(self) -> dict:
+        """Intermediate signals of the last update (for tests and logs): Omega_d and Omega_d_dot (desired
+        body frame) [rad/s, rad/s^2], beta and beta_dot [rad/s, rad/s^2], F_dot [N/s]."""
+        o = self._out
+        return {"omega_d": o[37:40].copy(), "omega_d_dot": o[40:43].copy(), "beta": o[43:46].copy(),
+                "beta_dot": o[46:49].copy(), "F_dot": o[49:52].copy()}
+
+    def reset(self, state: VehicleState | None) -> None:
+        self._est[0] = self.setup.nominal_mass_kg
+        self._est[1:4] = self.setup.nominal_inertia_kg_m2
+
+    def update(self, t: float, state: VehicleState, ref: Reference) -> Command:
+        yaw3 = np.array([ref.yaw, ref.yaw_rate, ref.yaw_acc])
+        out, self._est = _asmc_kernel(state.p, state.v, state.q, state.w, ref.p, ref.v, ref.a, ref.j, ref.s,
+                                      yaw3, self._est, self._par, self._lim, self._torque_mode, self._dt)
+        self._out = out
+        diag = Diagnostics(
+            e=out[11:14], S=out[14:17], X=out[17:20], q_err=out[20:24], F=out[24:27], m_hat=out[27],
+            I_hat=out[28:31], thrust_sat=out[31] > 0.5, tilt_sat=out[32] > 0.5, rate_sat=out[33] > 0.5,
+            torque_sat=out[34] > 0.5, adapting=out[35] > 0.5 or out[36] > 0.5,
+        )
+        if self._torque_mode:
+            return Command(t, out[0], None, out[4:7], out[7:11], diag)
+        return Command(t, out[0], out[1:4], None, out[7:11], diag)
+
+
+class SMC(ASMC):
+    """Fixed-parameter sliding-mode control: the same law with adaptation off (m_hat, I_hat stay nominal)."""
+
+    name = "smc"
+    adaptive = False

@@ -1,0 +1,70 @@
+"""Tracking metrics of a flight (simulated or real), computed from logged arrays.
+
+Definitions (also in README.md, "Reading the results"):
+- settling_time_s: first time after which |e| stays <= 0.05 m to the end of the run (null if never).
+- max_error_after_settle_m: max |e| from SETTLE_DWELL_S after the settling time to the end (null if never
+  settled).  The dwell skips the tail of the transient through the band: without it the number would be
+  0.05 m by construction, whatever the steady-state error.
+- rmse_last_half_m: RMS of |e| over the second half of the run.
+- error_at_s: |e| at 5, 10 and 20 s (null beyond the run).
+- thrust_n / torque_nm: max, min and RMS over the last 10 s (torque per axis, as applied to the vehicle).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SETTLE_BAND_M = 0.05
+SETTLE_DWELL_S = 1.0
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, band: float = SETTLE_BAND_M) -> float | None:
+    if len(err) == 0:
+        return None
+    outside = np.nonzero(~(err <= band))[0]  # NaN counts as outside
+    if len(outside) == 0:
+        return float(t[0])
+    last = outside[-1]
+    if last + 1 >= len(t):
+        return None
+    return float(t[last + 1])
+
+
+def _f(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def tracking_metrics(t: np.ndarray, err: np.ndarray, thrust: np.ndarray, torque: np.ndarray,
+                     duration_s: float) -> dict:
+    """Metrics dict from time [s], |e| [m], thrust [N] and torque [N m] (n, 3) sampled at the control rate."""
+    ts = settling_time(t, err)
+    after = None
+    if ts is not None:
+        sel = t >= min(ts + SETTLE_DWELL_S, t[-1])
+        after = _f(np.max(err[sel]))
+    half = t >= 0.5 * duration_s
+    rmse = _f(np.sqrt(np.mean(err[half] ** 2))) if np.any(half) else None
+    at = {}
+    for s in (5, 10, 20):
+        k = int(np.searchsorted(t, s - 1e-9))
+        at[str(s)] = _f(err[k]) if k < len(t) and t[-1] >= s - 1e-6 else None
+    last10 = t >= t[-1] - 10.0
+    return {
+        "settling_time_s": ts,
+        "max_error_after_settle_m": after,
+        "rmse_last_half_m": rmse,
+        "error_at_s": at,
+        "thrust_n": {
+            "max": _f(np.max(thrust)),
+            "min": _f(np.min(thrust)),
+            "rms_last_10s": _f(np.sqrt(np.mean(thrust[last10] ** 2))),
+        },
+        "torque_nm": {
+            "max": [_f(x) for x in np.max(torque, axis=0)],
+            "min": [_f(x) for x in np.min(torque, axis=0)],
+            "rms_last_10s": [_f(x) for x in np.sqrt(np.mean(torque[last10] ** 2, axis=0))],
+        },
+    }

@@ -1,0 +1,41 @@
+"""Write a flight log (dict of per-step arrays) as CSV with one column per component and units in the header."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+
+UNITS = {
+    "t": "s", "p": "m", "v": "m/s", "q": "", "w": "rad/s", "p_ref": "m", "yaw_ref": "rad", "e": "m",
+    "S": "m/s", "X": "rad/s", "q_err": "", "q_d": "", "m_hat": "kg", "I_hat": "kg m^2", "thrust_n": "N",
+    "rates_cmd": "rad/s", "torque_nm": "N m", "flags": "",
+}
+COMPONENTS = {3: ("x", "y", "z"), 4: ("x", "y", "z", "w")}
+FLAG_NAMES = ("thrust_sat", "tilt_sat", "rate_sat", "torque_sat")
+
+
+def column_names(log: dict) -> list[str]:
+    cols = []
+    for name, arr in log.items():
+        unit = UNITS.get(name, "")
+        suffix = f" [{unit}]" if unit else ""
+        if arr.ndim == 1:
+            cols.append(name + suffix)
+        elif name == "flags":
+            cols.extend(FLAG_NAMES)
+        else:
+            comps = COMPONENTS.get(arr.shape[1], tuple(str(i) for i in range(arr.shape[1])))
+            cols.extend(f"{name}_{c}{suffix}" for c in comps)
+    return cols
+
+
+def write_log_csv(path, log: dict) -> None:
+    n = len(log["t"])
+    blocks = [a.reshape(n, -1) for a in log.values()]
+    data = np.hstack(blocks) if blocks else np.zeros((0, 0))
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(column_names(log))
+        for row in data:
+            w.writerow([f"{x:.9g}" for x in row])

@@ -1,0 +1,132 @@
+"""A scenario file combines a true vehicle, a controller (told only nominal parameters), a mission and a
+simulation setup.  See configs/paper.yaml for a commented example.
+
+    name: paper
+    vehicle: vehicles/paper_table1.yaml        # or an inline mapping (sitl_mock/params.py)
+    controller: {type: asmc, output: torque, rate_hz: 1000, nominal: ..., bounds: ..., limits: ...,
+                 gains: {asmc: {...}, smc: {...}, pid: {...}, backstepping: {...}, geometric: {...}}}
+    thrust_model: {max_thrust_n: 100}           # needed for output: rates (N -> normalized at the boundary)
+    mission: {trajectory: {type: paper}, join: null}
+    initial_state: {position_m: [1, 3, 2], velocity_m_s: [0, 0, 0], attitude_xyzw: [0, 0, 0, 1],
+                    body_rates_rad_s: [0, 0, 0]}
+    sim: {duration_s: 20, disturbance: none, seed: 0, wind: null, sensor_noise: null}
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from offboard.config import ConfigError, Section, load_yaml, resolve_include
+from offboard.control.base import ControllerSetup, setup_from_section
+from offboard.control.registry import CONTROLLERS
+from offboard.control.thrust_model import ThrustModel, thrust_model_from_section
+from offboard.state import VehicleState
+from sitl_mock.params import VehicleParams, vehicle_from_section
+
+DISTURBANCES = ("none", "paper")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    source: str
+    vehicle: VehicleParams
+    controller: str
+    setup: ControllerSetup
+    gains: dict  # controller name -> Section (or missing: defaults)
+    thrust_model: ThrustModel | None
+    mission: Section
+    initial: VehicleState
+    duration_s: float
+    disturbance: str = "none"
+    seed: int = 0
+    wind: Section | None = None
+    sensor_noise: Section | None = None
+    extra: dict = field(default_factory=dict)
+
+    def with_overrides(self, *, controller=None, disturbance=None, duration_s=None, seed=None) -> "Scenario":
+        kw = {}
+        if controller is not None:
+            if controller not in CONTROLLERS:
+                raise ConfigError(f"unknown controller {controller!r} (choose from: {', '.join(CONTROLLERS)})")
+            kw["controller"] = controller
+        if disturbance is not None:
+            if disturbance not in DISTURBANCES:
+                raise ConfigError(f"unknown disturbance {disturbance!r} (choose from: {', '.join(DISTURBANCES)})")
+            kw["disturbance"] = disturbance
+        if duration_s is not None:
+            if not duration_s > 0:
+                raise ConfigError(f"duration must be > 0 s, got {duration_s}")
+            kw["duration_s"] = float(duration_s)
+        if seed is not None:
+            kw["seed"] = int(seed)
+        return replace(self, **kw)
+
+
+def _initial_state(sec: Section) -> VehicleState:
+    sec.check_keys({"position_m", "velocity_m_s", "attitude_xyzw", "body_rates_rad_s"})
+    q = np.array(sec.vector("attitude_xyzw", 4, [0.0, 0.0, 0.0, 1.0]))
+    n = np.linalg.norm(q)
+    if abs(n - 1.0) > 1e-6:
+        raise sec.error("attitude_xyzw", f"must be a unit quaternion [x, y, z, w], |q| = {n:.6f}")
+    return VehicleState.make(
+        0.0,
+        sec.vector("position_m", 3, [0.0, 0.0, 0.0]),
+        sec.vector("velocity_m_s", 3, [0.0, 0.0, 0.0]),
+        q / n,
+        sec.vector("body_rates_rad_s", 3, [0.0, 0.0, 0.0]),
+    )
+
+
+def scenario_from_section(top: Section, base_dir: Path) -> Scenario:
+    top.check_keys({"name", "description", "vehicle", "controller", "thrust_model", "mission", "initial_state",
+                    "sim"})
+    vsec = resolve_include(top, "vehicle", base_dir)
+    vehicle = vehicle_from_section(vsec)
+    csec = top.section("controller")
+    setup = setup_from_section(csec)
+    ctype = csec.string("type", "asmc", choices=tuple(CONTROLLERS))
+    gsec = csec.section("gains", {})
+    for k in gsec.keys():
+        if k not in CONTROLLERS:
+            raise gsec.error(str(k), f"unknown controller (choose from: {', '.join(CONTROLLERS)})")
+    gains = {k: gsec.section(k, {}) for k in gsec.keys()}
+    tm = None
+    if top.has("thrust_model"):
+        tm = thrust_model_from_section(top.section("thrust_model"), setup.nominal_mass_kg, setup.gravity_m_s2)
+    if setup.output == "rates":
+        if vehicle.rate_loop is None:
+            raise csec.error("output", "'rates' needs a vehicle with a rate loop (vehicle.rate_loop)")
+        if tm is None:
+            raise top.error("thrust_model", "missing: output 'rates' sends normalized thrust, which needs a model")
+    mission = top.section("mission")
+    mission.check_keys({"trajectory", "join"})
+    mission.section("trajectory")
+    init = _initial_state(top.section("initial_state", {}))
+    sim = top.section("sim", {})
+    sim.check_keys({"duration_s", "disturbance", "seed", "wind", "sensor_noise"})
+    return Scenario(
+        name=top.string("name", Path(top.source).stem),
+        source=top.source,
+        vehicle=vehicle,
+        controller=ctype,
+        setup=setup,
+        gains=gains,
+        thrust_model=tm,
+        mission=mission,
+        initial=init,
+        duration_s=sim.positive("duration_s", 20.0),
+        disturbance=sim.string("disturbance", "none", choices=DISTURBANCES),
+        seed=int(sim.number("seed", 0)),
+        wind=sim.section("wind") if sim.has("wind") else None,
+        sensor_noise=sim.section("sensor_noise") if sim.has("sensor_noise") else None,
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario YAML; any problem raises ConfigError naming the file and the field."""
+    p = Path(path)
+    return scenario_from_section(load_yaml(p), p.resolve().parent)
