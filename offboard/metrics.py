@@ -48,9 +48,10 @@ def tracking_metrics(t: np.ndarray, err: np.ndarray, thrust: np.ndarray, torque:
     half = t >= 0.5 * duration_s
     rmse = _f(np.sqrt(np.mean(err[half] ** 2))) if np.any(half) else None
     at = {}
+    step = float(t[1] - t[0]) if len(t) > 1 else 0.0
     for s in (5, 10, 20):
-        k = int(np.searchsorted(t, s - 1e-9))
-        at[str(s)] = _f(err[k]) if k < len(t) and t[-1] >= s - 1e-6 else None
+        k = min(int(np.searchsorted(t, s - 1e-9)), len(t) - 1)
+        at[str(s)] = _f(err[k]) if t[-1] >= s - step - 1e-9 else None  # the last sample is one period short
     last10 = t >= t[-1] - 10.0
     return {
         "settling_time_s": ts,

@@ -6,7 +6,7 @@ simulation setup.  See configs/paper.yaml for a commented example.
     controller: {type: asmc, output: torque, rate_hz: 1000, nominal: ..., bounds: ..., limits: ...,
                  gains: {asmc: {...}, smc: {...}, pid: {...}, backstepping: {...}, geometric: {...}}}
     thrust_model: {max_thrust_n: 100}           # needed for output: rates (N -> normalized at the boundary)
-    mission: {trajectory: {type: paper}, join: null}
+    mission: {trajectory: {type: paper, join: {time_s: 4}}}   # join: optional, see offboard/trajectory
     initial_state: {position_m: [1, 3, 2], velocity_m_s: [0, 0, 0], attitude_xyzw: [0, 0, 0, 1],
                     body_rates_rad_s: [0, 0, 0]}
     sim: {duration_s: 20, disturbance: none, seed: 0, wind: null, sensor_noise: null}
@@ -103,7 +103,7 @@ def scenario_from_section(top: Section, base_dir: Path) -> Scenario:
         if tm is None:
             raise top.error("thrust_model", "missing: output 'rates' sends normalized thrust, which needs a model")
     mission = top.section("mission")
-    mission.check_keys({"trajectory", "join"})
+    mission.check_keys({"trajectory"})
     mission.section("trajectory")
     init = _initial_state(top.section("initial_state", {}))
     sim = top.section("sim", {})

@@ -19,7 +19,8 @@ from offboard.control.base import Controller
 from offboard.control.registry import make_controller
 from offboard.metrics import tracking_metrics
 from offboard.scenario import Scenario
-from offboard.trajectory import make_trajectory, with_join
+from offboard.math.rotations import quat_to_euler
+from offboard.trajectory import join_section, make_trajectory, with_join
 from sitl_mock.plant import paper_disturbance
 from sitl_mock.vehicle import SimVehicle
 
@@ -40,13 +41,13 @@ class SimResult:
 
 
 def build_reference(sc: Scenario):
-    traj = make_trajectory(sc.mission.section("trajectory"))
-    join = sc.mission.raw("join", None)
-    if join is not None:
-        from offboard.math.rotations import quat_to_euler
-
+    """The mission's trajectory, joined smoothly from the initial state when its section asks for it."""
+    tsec = sc.mission.section("trajectory")
+    traj = make_trajectory(tsec)
+    spec = join_section(tsec)
+    if spec is not None:
         yaw0 = float(quat_to_euler(sc.initial.q)[2])
-        traj = with_join(traj, sc.initial.p, yaw0, join)
+        traj = with_join(traj, sc.initial.p, yaw0, spec)
     return traj
 
 
@@ -82,11 +83,12 @@ def simulate(sc: Scenario) -> SimResult:
     tm = sc.thrust_model
     log = {k: np.full((n, w) if w > 1 else n, np.nan) for k, w in LOG_FIELDS.items()}
     failure = None
+    noisy = sc.sensor_noise is not None
     k = 0
     for k in range(n):
         t = k * dt
-        meas = vehicle.measured_state()
         true = vehicle.true_state()
+        meas = vehicle.measured_state() if noisy else true
         ref = traj.sample(t)
         cmd = ctl.update(t, meas, ref)
         if torque_mode:
@@ -113,11 +115,11 @@ def simulate(sc: Scenario) -> SimResult:
             log["rates_cmd"][k] = cmd.rates
         log["flags"][k] = (d.thrust_sat, d.tilt_sat, d.rate_sat, d.torque_sat)
         vehicle.advance(dt)
-        log["torque_nm"][k] = vehicle.applied_torque_nm
-        if not true.is_finite() or not math.isfinite(cmd.thrust_n):
+        log["torque_nm"][k] = vehicle.plant.applied_torque_nm
+        if not math.isfinite(cmd.thrust_n + float(log["e"][k].sum()) + float(true.q.sum())):
             failure = f"non-finite state or command at t = {t:.3f} s"
             break
-        if np.linalg.norm(log["e"][k]) > DIVERGENCE_M:
+        if float(log["e"][k] @ log["e"][k]) > DIVERGENCE_M**2:
             failure = f"diverged: |e| > {DIVERGENCE_M} m at t = {t:.3f} s"
             break
         if vehicle.crashed:

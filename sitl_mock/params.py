@@ -56,7 +56,10 @@ class RateLoopParams:
     ff: tuple[float, float, float] = (0.0, 0.0, 0.0)  # MC_*RATE_FF
     k: tuple[float, float, float] = (1.0, 1.0, 1.0)  # MC_*RATE_K
     int_lim: tuple[float, float, float] = (0.3, 0.3, 0.3)  # MC_RR_INT_LIM, MC_PR_INT_LIM, MC_YR_INT_LIM
-    ang_accel_per_unit_rad_s2: tuple[float, float, float] = (200.0, 200.0, 40.0)
+    # angular acceleration [rad/s^2] of one unit of normalized torque; with PX4's default gains this gives a
+    # ~17 rad/s crossover (24 rad/s closed-loop -3 dB) on roll/pitch and ~8 rad/s on yaw, on any inertia
+    # (derivation in sitl_mock/rate_control.py)
+    ang_accel_per_unit_rad_s2: tuple[float, float, float] = (120.0, 120.0, 40.0)
     dgyro_cutoff_hz: float = 20.0  # IMU_DGYRO_CUTOFF (D-term low-pass)
     gyro_cutoff_hz: float = 30.0  # IMU_GYRO_CUTOFF (low-pass on the rate the loop controls; 0 = off)
     thr_mdl_fac: float = 0.0  # THR_MDL_FAC: the curve PX4 *believes*; the truth is motors.curve_factor

@@ -36,9 +36,10 @@ from numba import njit
 
 from offboard.config import Section
 from offboard.control.base import Command, Controller, ControllerSetup, Diagnostics
-from offboard.control.thrust_attitude import force_to_attitude, jet_clip_norm
+from offboard.control.thrust_attitude import force_to_attitude, jet_clip_norm, limit_force
 from offboard.math.projection import projected_step
-from offboard.math.rotations import quat_conj, quat_mul, rot_bi, skew
+from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi, skew
+from offboard.math.small import dot3, mm3, mtv3, mv3
 from offboard.state import Reference, VehicleState
 
 # layout of the kernel's flat output array
@@ -96,7 +97,7 @@ class ASMCGains:
 
 
 @njit(cache=True)
-def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, est, par, lim, torque_mode, dt):
+def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw, yaw_rate, yaw_acc, est, par, lim, torque_mode, dt):
     """One ASMC update.  par = [c, k_s, k_omega, k_q, k_beta, gamma, alpha, s_max, coupling_max, g,
     adapt_m, adapt_I, m_lo, m_hi, I_lo, I_hi]; lim = [t_min, t_max, tilt_max, rate_max x3, torque_max x3];
     est = [m_hat, I1, I2, I3] (not modified).  Returns (out, new_est)."""
@@ -104,15 +105,16 @@ def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, est, par, lim, torque_mod
                                                             par[6], par[7], par[8], par[9])
     m_hat = est[0]
     I_hat = est[1:4]
+    yaw3 = np.array((yaw, yaw_rate, yaw_acc))
     out = np.zeros(52)
-    e3 = np.array([0.0, 0.0, 1.0])
+    e3 = np.array((0.0, 0.0, 1.0))
 
     # ---- position loop (A1-A4)
     e = p - rp
     ed = v - rv
     S = c * e + ed
     h = c * ed + g * e3 - ra
-    mdot = gam * (S @ h) if par[10] > 0.5 else 0.0
+    mdot = gam * dot3(S, h) if par[10] > 0.5 else 0.0
     if (m_hat >= par[13] and mdot > 0.0) or (m_hat <= par[12] and mdot < 0.0):
         mdot = 0.0  # Proj (A4)
 
@@ -122,7 +124,7 @@ def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, est, par, lim, torque_mod
     Sb0, s_sat = jet_clip_norm(Sj, s_max)
     F0 = np.zeros((3, 3))
     F0[0] = k_s * Sb0[0] + m_hat * h
-    T0, qd0, _, _, _, _, _ = force_to_attitude(F0, yaw3, lim[2], lim[0], lim[1])
+    _, T0, _, _ = limit_force(F0, lim[2], lim[0], lim[1])
     R = rot_bi(q)
     b3 = R[:, 2].copy()
     # model acceleration and its derivative (certainty equivalence, m -> m_hat)
@@ -134,14 +136,14 @@ def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, est, par, lim, torque_mod
     Sb1, _ = jet_clip_norm(Sj, s_max)
     F1 = F0.copy()
     F1[1] = k_s * Sb1[1] + mdot * h + m_hat * hd
-    T1, _, _, _, _, _, _ = force_to_attitude(F1, yaw3, lim[2], lim[0], lim[1])
+    _, T1, _, _ = limit_force(F1, lim[2], lim[0], lim[1])
     # jerk of the vehicle: d/dt(-T R e3 / m) = -(T_dot b3 + T R S(Omega) e3) / m
-    wxe3 = np.array([w[1], -w[0], 0.0])  # S(Omega) e3
-    jerk = -(T1[1] * b3 + T1[0] * (R @ wxe3)) / m_hat
+    wxe3 = np.array((w[1], -w[0], 0.0))  # S(Omega) e3
+    jerk = -(T1[1] * b3 + T1[0] * mv3(R, wxe3)) / m_hat
     eddd = jerk - rj
     Sdd = c * edd + eddd
     hdd = c * eddd - rs
-    mddot = gam * (Sd @ h + S @ hd) if mdot != 0.0 else 0.0
+    mddot = gam * (dot3(Sd, h) + dot3(S, hd)) if mdot != 0.0 else 0.0
     Sj[2] = Sdd
     Sb, _ = jet_clip_norm(Sj, s_max)
     Fj = F1.copy()
@@ -155,33 +157,35 @@ def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, est, par, lim, torque_mod
     qv = qe[:3].copy()
     eta = qe[3]
     Re = rot_bi(qe)
-    wd_b = Re.T @ wd  # Omega_d expressed in the body frame
-    dwd_b = Re.T @ dwd
+    wd_b = mtv3(Re, wd)  # Omega_d expressed in the body frame
+    dwd_b = mtv3(Re, dwd)
     we = w - wd_b  # (A7)
     A = skew(qv)
     for i in range(3):
         A[i, i] += eta
     Rd = rot_bi(qd)
     Se3 = skew(e3)
-    Pi = -2.0 * (Rd @ A @ Se3)  # (A8)
-    qv_d = 0.5 * (A @ we)
-    eta_d = -0.5 * (qv @ we)
+    RdA = mm3(Rd, A)
+    Pi = -2.0 * mm3(RdA, Se3)  # (A8)
+    qv_d = 0.5 * mv3(A, we)
+    eta_d = -0.5 * dot3(qv, we)
     Ad = skew(qv_d)
     for i in range(3):
         Ad[i, i] += eta_d
-    Pid = -2.0 * (Rd @ skew(wd) @ A @ Se3 + Rd @ Ad @ Se3)
+    Pid = -2.0 * mm3(mm3(mm3(Rd, skew(wd)), A) + mm3(Rd, Ad), Se3)
     # coupling term kappa = (T / k_q) Pi^T sat(S) and its derivative
     kap = np.zeros((3, 3))
-    kap[0] = (T[0] / k_q) * (Pi.T @ Sb[0])
-    kap[1] = (T[1] * (Pi.T @ Sb[0]) + T[0] * (Pid.T @ Sb[0] + Pi.T @ Sb[1])) / k_q
+    PtS = mtv3(Pi, Sb[0])
+    kap[0] = (T[0] / k_q) * PtS
+    kap[1] = (T[1] * PtS + T[0] * (mtv3(Pid, Sb[0]) + mtv3(Pi, Sb[1]))) / k_q
     kapb, cpl_sat = jet_clip_norm(kap, cpl_max)
     beta = -k_b * qv + kapb[0]  # (A9)
     beta_d = -k_b * qv_d + kapb[1]
     X = we - beta
 
     Iw = I_hat * w
-    wxIw = np.array([w[1] * Iw[2] - w[2] * Iw[1], w[2] * Iw[0] - w[0] * Iw[2], w[0] * Iw[1] - w[1] * Iw[0]])
-    a_t = skew(we) @ wd_b  # S(Omega~) R(Q~)^T Omega_d
+    wxIw = cross(w, Iw)
+    a_t = cross(we, wd_b)  # S(Omega~) R(Q~)^T Omega_d
     M = wxIw - I_hat * a_t + I_hat * dwd_b + I_hat * beta_d - k_om * X - k_q * qv  # (A10)
     rates = wd_b + beta  # (A12)
 
@@ -208,12 +212,12 @@ def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, est, par, lim, torque_mod
     adapting_m = False
     adapting_I = False
     if not saturated and par[10] > 0.5:
-        lo = np.array([par[12]])
-        hi = np.array([par[13]])
-        new_est[0:1] = projected_step(est[0:1], np.array([mdot]), dt, lo, hi)
+        lo = np.array((par[12],))
+        hi = np.array((par[13],))
+        new_est[0:1] = projected_step(est[0:1], np.array((mdot,)), dt, lo, hi)
         adapting_m = mdot != 0.0
     if not saturated and torque_mode and par[11] > 0.5:
-        wsx = np.array([w[1] * X[2] - w[2] * X[1], w[2] * X[0] - w[0] * X[2], w[0] * X[1] - w[1] * X[0]])
+        wsx = cross(w, X)
         # diag(Omega) S(Omega)^T X = Omega * (X x Omega) = -Omega * (Omega x X)
         Idot = -alp * (-w * wsx - X * a_t + X * dwd_b + X * beta_d)
         lo3 = np.full(3, par[14])
@@ -300,9 +304,9 @@ class ASMC(Controller):
         self._est[1:4] = self.setup.nominal_inertia_kg_m2
 
     def update(self, t: float, state: VehicleState, ref: Reference) -> Command:
-        yaw3 = np.array([ref.yaw, ref.yaw_rate, ref.yaw_acc])
         out, self._est = _asmc_kernel(state.p, state.v, state.q, state.w, ref.p, ref.v, ref.a, ref.j, ref.s,
-                                      yaw3, self._est, self._par, self._lim, self._torque_mode, self._dt)
+                                      ref.yaw, ref.yaw_rate, ref.yaw_acc, self._est, self._par, self._lim,
+                                      self._torque_mode, self._dt)
         self._out = out
         diag = Diagnostics(
             e=out[11:14], S=out[14:17], X=out[17:20], q_err=out[20:24], F=out[24:27], m_hat=out[27],

@@ -95,7 +95,7 @@ def jet_clip_norm(v, limit):
     n0 = np.sqrt(n0)
     if not (n0 > limit):
         return v.copy(), False
-    k = jet_div(np.array([limit, 0.0, 0.0]), jet_norm(v))
+    k = jet_div(np.array((limit, 0.0, 0.0)), jet_norm(v))
     return jet_scale(v, k), True
 
 
@@ -141,10 +141,10 @@ def limit_force(Fj, tilt_max, t_min, t_max):
             F[:, 1] = 0.0
     T = jet_norm(F)
     if T[0] > t_max:
-        T = np.array([t_max, 0.0, 0.0])
+        T = np.array((t_max, 0.0, 0.0))
         thrust_sat = True
     elif T[0] < t_min:
-        T = np.array([t_min, 0.0, 0.0])
+        T = np.array((t_min, 0.0, 0.0))
         thrust_sat = True
     return F, T, tilt_sat, thrust_sat
 
@@ -152,12 +152,12 @@ def limit_force(Fj, tilt_max, t_min, t_max):
 @njit(cache=True)
 def attitude_jet(Fj, yaw):
     """Q_d jet (3, 4) from a (limited, F3 > 0) force jet and a yaw jet, by eq. T1."""
-    b = jet_scale(Fj, jet_div(np.array([1.0, 0.0, 0.0]), jet_norm(Fj)))
+    b = jet_scale(Fj, jet_div(np.array((1.0, 0.0, 0.0)), jet_norm(Fj)))
     # yaw jets: c = cos(psi), s = sin(psi) and their derivatives
     psi, dpsi, ddpsi = yaw[0], yaw[1], yaw[2]
     c0, s0 = np.cos(psi), np.sin(psi)
-    c = np.array([c0, -s0 * dpsi, -c0 * dpsi * dpsi - s0 * ddpsi])
-    s = np.array([s0, c0 * dpsi, -s0 * dpsi * dpsi + c0 * ddpsi])
+    c = np.array((c0, -s0 * dpsi, -c0 * dpsi * dpsi - s0 * ddpsi))
+    s = np.array((s0, c0 * dpsi, -s0 * dpsi * dpsi + c0 * ddpsi))
     # b' = R_z(psi)^T b
     bp = np.empty((3, 3))
     bp[:, 0] = jet_mul(c, b[:, 0]) + jet_mul(s, b[:, 1])
@@ -166,7 +166,7 @@ def attitude_jet(Fj, yaw):
     # Q_tilt = [-b'2, b'1, 0, 1 + b'3] / sqrt(2 (1 + b'3))   (the printed q_d3 = 0 solution)
     u = bp[:, 2].copy()
     u[0] += 1.0
-    inv_n = jet_div(np.array([1.0, 0.0, 0.0]), jet_sqrt(2.0 * u))
+    inv_n = jet_div(np.array((1.0, 0.0, 0.0)), jet_sqrt(2.0 * u))
     qt = np.zeros((3, 4))
     qt[:, 0] = -jet_mul(bp[:, 1].copy(), inv_n)
     qt[:, 1] = jet_mul(bp[:, 0].copy(), inv_n)
@@ -206,5 +206,5 @@ def thrust_and_attitude(F, yaw=0.0, *, tilt_max=np.deg2rad(89.0), t_min=0.0, t_m
     """Value-only convenience wrapper: (T [N], Q_d [x,y,z,w], tilt_sat, thrust_sat) for a force F [N]."""
     Fj = np.zeros((3, 3))
     Fj[0] = np.asarray(F, dtype=np.float64)
-    T, q, _, _, _, ts, hs = force_to_attitude(Fj, np.array([float(yaw), 0.0, 0.0]), tilt_max, t_min, t_max)
+    T, q, _, _, _, ts, hs = force_to_attitude(Fj, np.array((float(yaw), 0.0, 0.0)), tilt_max, t_min, t_max)
     return float(T[0]), q, bool(ts), bool(hs)

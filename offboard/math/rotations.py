@@ -120,7 +120,14 @@ def xi(q):
 @njit(cache=True)
 def quat_derivative(q, omega_body):
     """Q_dot = 0.5 Q (x) [Omega; 0] for a body-frame angular velocity Omega [rad/s]."""
-    return 0.5 * (xi(q) @ omega_body)
+    x, y, z, w = q[0], q[1], q[2], q[3]
+    a, b, c = omega_body[0], omega_body[1], omega_body[2]
+    out = np.empty(4)
+    out[0] = 0.5 * (w * a - z * b + y * c)
+    out[1] = 0.5 * (z * a + w * b - x * c)
+    out[2] = 0.5 * (-y * a + x * b + w * c)
+    out[3] = -0.5 * (x * a + y * b + z * c)
+    return out
 
 
 @njit(cache=True)

@@ -1,0 +1,29 @@
+# The Table 1 vehicle as a real airframe flown the way PX4 is flown over MAVLink:
+# body rates + normalized thrust at 250 Hz into the emulated PX4 rate loop (400 Hz), motors with lag
+# and a thrust limit, the printed mission joined smoothly from the vehicle's start.
+# Targets (issue #2): settling <= 5 s and max error after settling <= 0.05 m with and without d(t),
+# and a lower max error after settling than every baseline.
+name: paper_realistic
+description: Table 1 vehicle on four 25 N motors, PX4 body-rate path, 250 Hz
+vehicle: vehicles/paper_airframe.yaml        # TRUE: 3.5 kg, 0.045 kg m^2, motors, rate loop, ground at z = 5 m
+controller:
+  type: asmc
+  output: rates
+  rate_hz: 250
+  nominal: {mass_kg: 3.0, inertia_kg_m2: [0.039, 0.039, 0.039], gravity_m_s2: 9.8}
+  bounds: {mass_kg: [2.0, 5.0], inertia_kg_m2: [0.02, 0.08]}
+  limits:
+    thrust_n: [3.0, 92.0]                    # 4 x 25 N motors, 8 N kept for attitude control
+    tilt_max_deg: 65                         # the mission needs ~55 deg at its acceleration peaks
+    rate_max_rad_s: [7.0, 7.0, 3.0]          # PX4 does not clamp offboard rates: we do
+  gains:
+    asmc: {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 20, gamma: 2, alpha: 4, s_max: 4.0, coupling_max: 3.0}
+    smc:  {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 20, s_max: 4.0, coupling_max: 3.0}
+thrust_model:                                # N -> PX4 normalized thrust (THR_MDL_FAC matches the motors)
+  max_thrust_n: 100.0                        # motor data: 4 x 25 N
+  curve_factor: 0.0
+mission:
+  trajectory: {type: paper, join: {time_s: 4.0}}
+initial_state: {position_m: [1, 3, 2], velocity_m_s: [0, 0, 0], attitude_xyzw: [0, 0, 0, 1],
+                body_rates_rad_s: [0, 0, 0]}
+sim: {duration_s: 20, disturbance: none}
