@@ -17,8 +17,11 @@ controller:
     tilt_max_deg: 65                         # the mission needs ~55 deg at its acceleration peaks
     rate_max_rad_s: [7.0, 7.0, 3.0]          # PX4 does not clamp offboard rates: we do
   gains:
-    asmc: {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 20, gamma: 2, alpha: 4, s_max: 4.0, coupling_max: 3.0}
-    smc:  {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 20, s_max: 4.0, coupling_max: 3.0}
+    # k_beta [1/s] is the attitude loop's bandwidth on top of the feed-forward: kept well below the rate
+    # loop's (~35 rad/s with this airframe's tune). gamma is lower than on the ideal plant: a fast mass
+    # estimate feeds the rate loop's lag back into thrust. s_max / coupling_max only act far from the path.
+    asmc: {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 12, gamma: 0.5, alpha: 4, s_max: 4.0, coupling_max: 3.0}
+    smc:  {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 12, s_max: 4.0, coupling_max: 3.0}
 thrust_model:                                # N -> PX4 normalized thrust (THR_MDL_FAC matches the motors)
   max_thrust_n: 100.0                        # motor data: 4 x 25 N
   curve_factor: 0.0

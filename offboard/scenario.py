@@ -21,7 +21,8 @@ import numpy as np
 
 from offboard.config import ConfigError, Section, load_yaml, resolve_include
 from offboard.control.base import ControllerSetup, setup_from_section
-from offboard.control.registry import CONTROLLERS
+from offboard.control.registry import CONTROLLERS, make_controller
+from offboard.trajectory import join_section, make_trajectory
 from offboard.control.thrust_model import ThrustModel, thrust_model_from_section
 from offboard.state import VehicleState
 from sitl_mock.params import VehicleParams, vehicle_from_section
@@ -104,7 +105,11 @@ def scenario_from_section(top: Section, base_dir: Path) -> Scenario:
             raise top.error("thrust_model", "missing: output 'rates' sends normalized thrust, which needs a model")
     mission = top.section("mission")
     mission.check_keys({"trajectory"})
-    mission.section("trajectory")
+    tsec = mission.section("trajectory")
+    make_trajectory(tsec)  # validate now: a broken mission must fail before anything flies
+    join_section(tsec)
+    for name in set(gains) | {ctype}:
+        make_controller(name, setup, gains.get(name))  # validates the gains (unknown keys, ranges)
     init = _initial_state(top.section("initial_state", {}))
     sim = top.section("sim", {})
     sim.check_keys({"duration_s", "disturbance", "seed", "wind", "sensor_noise"})

@@ -451,7 +451,7 @@ class SensorNoise:
     def spawn(self, seed: int) -> "SensorNoise":
         """The same noise model with streams seeded from (own seed, seed)."""
         return SensorNoise(self.position_std_m, self.velocity_std_m_s, self.attitude_std_rad, self.gyro_std_rad_s,
-                           self.gyro_bias_rad_s, seed=[int(self.seed), int(seed)])
+                           self.gyro_bias_rad_s, seed=[*np.atleast_1d(self.seed).tolist(), int(seed)])
 
     def gyro(self, w) -> np.ndarray:
         return np.asarray(w, dtype=float) + self.gyro_bias_rad_s + self.gyro_std_rad_s * self.rng.standard_normal(3)
@@ -617,6 +617,13 @@ class Plant:
     def applied_thrust_n(self) -> float:
         """Collective thrust acting at the end of the last step [N]."""
         return float(self._aux[AUX_THRUST])
+
+    @property
+    def state_vector(self) -> np.ndarray:
+        """A read-only view of the true state [p(3), v(3), q(4), w(3)] (NED/FRD, scalar-last): copy to keep."""
+        v = self._x[0:13]
+        v.flags.writeable = False
+        return v
 
     @property
     def applied_torque_nm(self) -> np.ndarray:

@@ -14,8 +14,8 @@ Two command paths, each zero-order held until the next command:
   rate when the command arrives, as PX4 does when a setpoint message arrives.
 
 ``advance(duration_s)`` integrates whole physics steps (1 / params.physics_hz) in one numba call; a duration
-that is not a whole number of steps is carried over to the next call, so the vehicle clock never drifts from
-the sum of the requested durations by more than one step.  If ``params.rate_loop`` is None on a vehicle with
+that is not a whole number of steps is carried over to the next call, so the vehicle clock stays within one
+step of the sum of the requested durations.  If ``params.rate_loop`` is None on a vehicle with
 motors, PX4's defaults (RateLoopParams()) are used.
 """
 
@@ -30,7 +30,7 @@ from offboard.state import VehicleState
 from sitl_mock.mixer import Allocation, Mixer, allocate_kernel
 from sitl_mock.params import RateLoopParams, VehicleParams
 from sitl_mock.plant import (
-    AUX_ON_GROUND, AUX_STEP, AUX_T, MODE_MOTORS, MODE_RATES, MODE_WRENCH, PC_A, PC_B, PC_CURVE, PC_EFF, PC_FMAX,
+    AUX_ON_GROUND, AUX_STEP, MODE_MOTORS, MODE_RATES, MODE_WRENCH, PC_A, PC_B, PC_CURVE, PC_EFF, PC_FMAX,
     PC_G, PC_MDL, U_MCMD, U_MODE, U_RATES, U_THRN, U_THRUST, U_TORQUE, WS_TAU, X_W, Plant, SensorNoise, Wind,
     _NO_NOISE, physics_step,
 )
@@ -114,7 +114,7 @@ class SimVehicle:
         self.dt = 1.0 / params.physics_hz
         self.seed = seed
         self.sensor_noise = sensor_noise.spawn(seed) if sensor_noise is not None else None
-        self._t_goal = float(initial.t)
+        self._carry_s = 0.0  # requested but not yet simulated time, in [0, dt)
         self._scratch = np.zeros(16)
         self._fa = np.zeros(4)
         self._sp = np.zeros(3)
@@ -176,8 +176,9 @@ class SimVehicle:
         """Integrate for duration_s [s] in whole physics steps (the remainder is carried to the next call)."""
         p = self.plant
         aux = p._aux
-        self._t_goal += duration_s
-        n = int(math.floor((self._t_goal - aux[AUX_T]) / self.dt + 1e-6))
+        want = self._carry_s + duration_s
+        n = int(math.floor(want / self.dt + 1e-6))
+        self._carry_s = max(0.0, want - n * self.dt)
         if n <= 0:
             return
         ws = p._ws

@@ -26,7 +26,9 @@ rate_loop:                           # emulated PX4 mc_rate_control (PX4 default
   i: [0.2, 0.2, 0.1]                 # MC_*RATE_I (PX4 defaults)
   d: [0.003, 0.003, 0.0]             # MC_*RATE_D (PX4 defaults), on the measured angular acceleration
   ff: [0.0, 0.0, 0.0]                # MC_*RATE_FF (PX4 defaults)
-  k: [1.0, 1.0, 1.0]                 # MC_*RATE_K (PX4 defaults)
+  k: [2.0, 2.0, 1.5]                # MC_*RATE_K: PX4's global rate gain, tuned for this airframe (PX4
+                                     # defaults = 1: too soft for a 3.5 kg frame with 30 ms motors; K = 2
+                                     # doubles P, I and D, as an autotune or a manual tune would)
   int_lim: [0.3, 0.3, 0.3]           # MC_RR_INT_LIM, MC_PR_INT_LIM, MC_YR_INT_LIM (PX4 defaults)
   ang_accel_per_unit_rad_s2: [120.0, 120.0, 40.0]  # normalized torque 1 = this angular acceleration: with
                                      # PX4's gains a ~17 rad/s (crossover) roll/pitch and 8 rad/s yaw rate loop on any

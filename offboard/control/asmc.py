@@ -35,7 +35,7 @@ import numpy as np
 from numba import njit
 
 from offboard.config import Section
-from offboard.control.base import Command, Controller, ControllerSetup, Diagnostics
+from offboard.control.base import Command, Controller, ControllerSetup
 from offboard.control.thrust_attitude import force_to_attitude, jet_clip_norm, limit_force
 from offboard.math.projection import projected_step
 from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi, skew
@@ -43,7 +43,7 @@ from offboard.math.small import dot3, mm3, mtv3, mv3
 from offboard.state import Reference, VehicleState
 
 # layout of the kernel's flat output array
-# out[31:37] flags: thrust_sat, tilt_sat, rate_sat, torque_sat, adapting_m, adapting_I
+# out[0:37] is the diagnostics record (offboard/control/base.py REC_*)
 # out[37:52] internals: Omega_d, Omega_d_dot (desired frame), beta, beta_dot, F_dot
 
 
@@ -97,10 +97,14 @@ class ASMCGains:
 
 
 @njit(cache=True)
-def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw, yaw_rate, yaw_acc, est, par, lim, torque_mode, dt):
-    """One ASMC update.  par = [c, k_s, k_omega, k_q, k_beta, gamma, alpha, s_max, coupling_max, g,
-    adapt_m, adapt_I, m_lo, m_hi, I_lo, I_hi]; lim = [t_min, t_max, tilt_max, rate_max x3, torque_max x3];
-    est = [m_hat, I1, I2, I3] (not modified).  Returns (out, new_est)."""
+def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
+    """One ASMC update.  rd: the reference sample [p; v; a; j; s] (5, 3); par = [c, k_s, k_omega, k_q,
+    k_beta, gamma, alpha, s_max, coupling_max, g, adapt_m, adapt_I, m_lo, m_hi, I_lo, I_hi, torque_mode, dt];
+    lim = [t_min, t_max, tilt_max, rate_max x3, torque_max x3]; est = [m_hat, I1, I2, I3], updated IN PLACE
+    by the adaptation laws.  Returns the output array (record + internals)."""
+    rp, rv, ra, rj, rs = rd[0], rd[1], rd[2], rd[3], rd[4]
+    torque_mode = par[16] > 0.5
+    dt = par[17]
     c, k_s, k_om, k_q, k_b, gam, alp, s_max, cpl_max, g = (par[0], par[1], par[2], par[3], par[4], par[5],
                                                             par[6], par[7], par[8], par[9])
     m_hat = est[0]
@@ -205,10 +209,12 @@ def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw, yaw_rate, yaw_acc, est, pa
             M[i] = -lim[6 + i]
             torque_sat = True
 
+    out[27:31] = est  # the estimates this update used (before the adaptation step below)
+
     # ---- adaptation (A4, A11), frozen while any output saturates
     inner_sat = torque_sat if torque_mode else rate_sat
     saturated = thrust_sat or tilt_sat or inner_sat
-    new_est = est.copy()
+    new_est = est  # updated in place
     adapting_m = False
     adapting_I = False
     if not saturated and par[10] > 0.5:
@@ -234,19 +240,18 @@ def _asmc_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw, yaw_rate, yaw_acc, est, pa
     out[17:20] = X
     out[20:24] = qe
     out[24:27] = Fl
-    out[27:31] = est
     out[31] = thrust_sat
     out[32] = tilt_sat
     out[33] = rate_sat
     out[34] = torque_sat
-    out[35] = adapting_m
-    out[36] = adapting_I
+    out[35] = adapting_m or adapting_I
+    out[36] = np.nan  # the Lyapunov function needs the true m and I: computed by tests, not here
     out[37:40] = wd
     out[40:43] = dwd
     out[43:46] = beta
     out[46:49] = beta_d
     out[49:52] = F1[1]
-    return out, new_est
+    return out
 
 
 class ASMC(Controller):
@@ -273,6 +278,7 @@ class ASMC(Controller):
             setup.gravity_m_s2, 1.0 if gn.adapt else 0.0, 1.0 if gn.adapt else 0.0,
             setup.mass_bounds_kg[0], setup.mass_bounds_kg[1],
             setup.inertia_bounds_kg_m2[0], setup.inertia_bounds_kg_m2[1],
+            1.0 if setup.output == "torque" else 0.0, setup.dt,
         ])
         self._lim = np.array([lim.thrust_n[0], lim.thrust_n[1], lim.tilt_max_rad, *lim.rate_max_rad_s,
                               *lim.torque_max_nm], dtype=np.float64)
@@ -304,18 +310,10 @@ class ASMC(Controller):
         self._est[1:4] = self.setup.nominal_inertia_kg_m2
 
     def update(self, t: float, state: VehicleState, ref: Reference) -> Command:
-        out, self._est = _asmc_kernel(state.p, state.v, state.q, state.w, ref.p, ref.v, ref.a, ref.j, ref.s,
-                                      ref.yaw, ref.yaw_rate, ref.yaw_acc, self._est, self._par, self._lim,
-                                      self._torque_mode, self._dt)
+        out = _asmc_kernel(state.p, state.v, state.q, state.w, ref.d, ref.yaw, ref.yaw_rate, ref.yaw_acc,
+                           self._est, self._par, self._lim)
         self._out = out
-        diag = Diagnostics(
-            e=out[11:14], S=out[14:17], X=out[17:20], q_err=out[20:24], F=out[24:27], m_hat=out[27],
-            I_hat=out[28:31], thrust_sat=out[31] > 0.5, tilt_sat=out[32] > 0.5, rate_sat=out[33] > 0.5,
-            torque_sat=out[34] > 0.5, adapting=out[35] > 0.5 or out[36] > 0.5,
-        )
-        if self._torque_mode:
-            return Command(t, out[0], None, out[4:7], out[7:11], diag)
-        return Command(t, out[0], out[1:4], None, out[7:11], diag)
+        return Command(t, out, self._torque_mode)
 
 
 class SMC(ASMC):

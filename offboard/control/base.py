@@ -18,46 +18,98 @@ from offboard.state import Reference, VehicleState
 OUTPUTS = ("rates", "torque")
 
 
-@dataclass(slots=True)
+# The diagnostics record: one flat float64 array per update, the same layout for every controller, so that a
+# log stores it in one copy and a kernel writes it without building Python objects.
+REC_THRUST, REC_RATES, REC_TORQUE, REC_QD = 0, slice(1, 4), slice(4, 7), slice(7, 11)
+REC_E, REC_S, REC_X, REC_QERR, REC_F = slice(11, 14), slice(14, 17), slice(17, 20), slice(20, 24), slice(24, 27)
+REC_MHAT, REC_IHAT = 27, slice(28, 31)
+REC_THRUST_SAT, REC_TILT_SAT, REC_RATE_SAT, REC_TORQUE_SAT, REC_ADAPTING, REC_LYAPUNOV = 31, 32, 33, 34, 35, 36
+REC_LEN = 37
+
+
 class Diagnostics:
-    """What the controller saw and decided at one update (all SI, NED/FRD).
+    """What the controller saw and decided at one update (all SI, NED/FRD), a view on its record.
 
     e: position error P - P_d [m]; S: position sliding variable [m/s]; X: attitude sliding variable
     [rad/s]; q_err: error quaternion Q~ = Q_d^-1 (x) Q [x, y, z, w]; F: virtual control force [N];
     m_hat [kg], I_hat [kg m^2]: current estimates (nominal values for non-adaptive controllers);
-    *_sat: which limit was active; adapting: whether the estimates moved at this step.
+    *_sat: which limit was active; adapting: whether the estimates moved at this step; lyapunov: the
+    controller's own Lyapunov value where it has one (NaN otherwise).
     Controllers without a sliding variable report their closest analogue (documented per controller).
+    ``rec`` is the flat record (layout REC_* above).
     """
 
-    e: np.ndarray
-    S: np.ndarray
-    X: np.ndarray
-    q_err: np.ndarray
-    F: np.ndarray
-    m_hat: float
-    I_hat: np.ndarray
-    thrust_sat: bool = False
-    tilt_sat: bool = False
-    rate_sat: bool = False
-    torque_sat: bool = False
-    adapting: bool = False
-    lyapunov: float = float("nan")
+    __slots__ = ("rec",)
+
+    def __init__(self, rec: np.ndarray):
+        self.rec = rec
+
+    e = property(lambda self: self.rec[REC_E])
+    S = property(lambda self: self.rec[REC_S])
+    X = property(lambda self: self.rec[REC_X])
+    q_err = property(lambda self: self.rec[REC_QERR])
+    F = property(lambda self: self.rec[REC_F])
+    m_hat = property(lambda self: float(self.rec[REC_MHAT]))
+    I_hat = property(lambda self: self.rec[REC_IHAT])
+    thrust_sat = property(lambda self: bool(self.rec[REC_THRUST_SAT] > 0.5))
+    tilt_sat = property(lambda self: bool(self.rec[REC_TILT_SAT] > 0.5))
+    rate_sat = property(lambda self: bool(self.rec[REC_RATE_SAT] > 0.5))
+    torque_sat = property(lambda self: bool(self.rec[REC_TORQUE_SAT] > 0.5))
+    adapting = property(lambda self: bool(self.rec[REC_ADAPTING] > 0.5))
+    lyapunov = property(lambda self: float(self.rec[REC_LYAPUNOV]))
+
+    @property
+    def saturated(self) -> bool:
+        return bool(self.rec[REC_THRUST_SAT:REC_TORQUE_SAT + 1].any())
 
 
-@dataclass(slots=True)
 class Command:
-    """Controller output at time t [s].
+    """Controller output at time t [s], a view on the controller's record.
 
-    thrust_n: collective thrust along body -z [N] (always >= 0); rates: body FRD rates [rad/s] or None;
-    torque: body FRD torque [N m] or None; q_d: desired attitude [x, y, z, w] body->NED.
+    thrust_n: collective thrust along body -z [N] (always >= 0); rates: body FRD rates [rad/s] or None
+    (torque output); torque: body FRD torque [N m] or None (rates output); q_d: desired attitude
+    [x, y, z, w] body->NED; diag: the Diagnostics of this update.
     """
 
-    t: float
-    thrust_n: float
-    rates: np.ndarray | None
-    torque: np.ndarray | None
-    q_d: np.ndarray
-    diag: Diagnostics
+    __slots__ = ("t", "rec", "torque_mode")
+
+    def __init__(self, t: float, rec: np.ndarray, torque_mode: bool):
+        self.t = t
+        self.rec = rec
+        self.torque_mode = torque_mode
+
+    @staticmethod
+    def make(t: float, thrust_n: float, rates=None, torque=None, q_d=(0.0, 0.0, 0.0, 1.0)) -> "Command":
+        """A command built from values (for code without a kernel); the diagnostics fields are zero/NaN."""
+        rec = np.zeros(REC_LEN)
+        rec[REC_LYAPUNOV] = np.nan
+        rec[REC_THRUST] = thrust_n
+        rec[REC_QD] = q_d
+        if torque is not None:
+            rec[REC_TORQUE] = torque
+        if rates is not None:
+            rec[REC_RATES] = rates
+        return Command(t, rec, torque is not None)
+
+    @property
+    def thrust_n(self) -> float:
+        return float(self.rec[REC_THRUST])
+
+    @property
+    def rates(self) -> np.ndarray | None:
+        return None if self.torque_mode else self.rec[REC_RATES]
+
+    @property
+    def torque(self) -> np.ndarray | None:
+        return self.rec[REC_TORQUE] if self.torque_mode else None
+
+    @property
+    def q_d(self) -> np.ndarray:
+        return self.rec[REC_QD]
+
+    @property
+    def diag(self) -> Diagnostics:
+        return Diagnostics(self.rec)
 
 
 @dataclass(frozen=True)

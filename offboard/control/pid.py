@@ -39,12 +39,12 @@ import numpy as np
 from numba import njit
 
 from offboard.config import Section
-from offboard.control.base import Command, Controller, ControllerSetup, Diagnostics
+from offboard.control.base import Command, Controller, ControllerSetup
 from offboard.control.thrust_attitude import force_to_attitude
 from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi
 from offboard.state import Reference, VehicleState
 
-_O_LEN = 35
+_O_LEN = 37  # the diagnostics record (offboard/control/base.py REC_*)
 # 0 T | 1:4 rates | 4:7 torque | 7:11 q_d | 11:14 e | 14:17 S | 17:20 X | 20:24 q_err | 24:27 F
 # 27 m | 28:31 I | 31 thrust_sat | 32 tilt_sat | 33 rate_sat | 34 torque_sat
 
@@ -198,6 +198,8 @@ def _pid_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque_mode,
     out[32] = tilt_sat
     out[33] = rate_sat
     out[34] = torque_sat
+    out[35] = 0.0  # adapting: never
+    out[36] = np.nan  # no Lyapunov value reported
     return out
 
 
@@ -252,11 +254,4 @@ class PID(Controller):
         y[2] = ref.yaw_acc
         out = _pid_kernel(state.p, state.v, state.q, state.w, ref.p, ref.v, ref.a, ref.j, ref.s, y, self._xs,
                           self._par, self._lim, self._torque_mode, self._dt)
-        diag = Diagnostics(
-            e=out[11:14], S=out[14:17], X=out[17:20], q_err=out[20:24], F=out[24:27], m_hat=float(out[27]),
-            I_hat=out[28:31], thrust_sat=out[31] > 0.5, tilt_sat=out[32] > 0.5, rate_sat=out[33] > 0.5,
-            torque_sat=out[34] > 0.5, adapting=False,
-        )
-        if self._torque_mode:
-            return Command(t, float(out[0]), None, out[4:7], out[7:11], diag)
-        return Command(t, float(out[0]), out[1:4], None, out[7:11], diag)
+        return Command(t, out, self._torque_mode)

@@ -41,13 +41,10 @@ class PaperTrajectory(Trajectory):
         c = math.cos(w * t)
         w2 = w * w
         k1, k2, k3, k4 = w * c, -w2 * s, -w2 * w * c, w2 * w2 * s  # derivatives 1..4 of sin(w t)
-        return Reference(
-            np.array((_AN * s, _AE * s, -_CLIMB * t)),
-            np.array((_AN * k1, _AE * k1, -_CLIMB)),
-            np.array((_AN * k2, _AE * k2, 0.0)),
-            np.array((_AN * k3, _AE * k3, 0.0)),
-            np.array((_AN * k4, _AE * k4, 0.0)),
-            0.0,
-            0.0,
-            0.0,
-        )
+        d = np.empty((5, 3))
+        d[0, 0], d[0, 1], d[0, 2] = _AN * s, _AE * s, -_CLIMB * t
+        d[1, 0], d[1, 1], d[1, 2] = _AN * k1, _AE * k1, -_CLIMB
+        d[2, 0], d[2, 1], d[2, 2] = _AN * k2, _AE * k2, 0.0
+        d[3, 0], d[3, 1], d[3, 2] = _AN * k3, _AE * k3, 0.0
+        d[4, 0], d[4, 1], d[4, 2] = _AN * k4, _AE * k4, 0.0
+        return Reference.from_array(d)

@@ -126,9 +126,9 @@ def test_nan_setpoint_holds_the_current_rate():
     v = SimVehicle(FREE, VehicleState.make())
     h = v.hover_throttle()
     v.command_rates([0.6, 0.0, 0.0], h)
-    v.advance(0.5)
+    v.advance(0.03)
     at_arrival = v.rate_controller.filtered_rate[0]
-    assert abs(at_arrival - 0.6) > 0.03  # still overshooting: holding is not the same as tracking 0.6
+    assert abs(at_arrival - 0.6) > 0.05  # still rising: holding is not the same as tracking 0.6
     v.command_rates([np.nan, 0.0, 0.0], h)
     v.advance(2.0)  # the loop keeps the rate it had when the command arrived (not 0, not the old 0.6)
     assert v.true_state().w[0] == pytest.approx(at_arrival, abs=0.01)
