@@ -19,6 +19,11 @@ controller:
   gains:
     asmc: {c: 0.2, k_s: 10, k_omega: 15, k_q: 15, k_beta: 10, gamma: 2, alpha: 4}   # Table 1
     smc:  {c: 0.2, k_s: 10, k_omega: 15, k_q: 15, k_beta: 10}                       # same law, no adaptation
+    # The paper gives no gains for its baselines: ours (the defaults in offboard/control/*.py), tuned to the
+    # ASMC's bandwidth with integral action (without it the mass error leaves ~0.06-0.09 m; docs/paper_reproduction.md).
+    pid: {pos_p: 2.3, vel_p: 13, vel_i: 40, att_p: 10, rate_p: 100, rate_i: 50}
+    backstepping: {c1: 6, c2: 10, lam: 9, c3: 20, k_q: 200, c4: 100}
+    geometric: {k_x: 207, k_v: 48, k_i: 270, k_R: 39, k_Omega: 4.3}
 mission:
   trajectory: {type: paper}                  # P_d = [-5 sin(pi t/2), 2.5 sin(pi t/2), -0.5 t] m, as printed
 initial_state:

@@ -22,6 +22,11 @@ controller:
     # estimate feeds the rate loop's lag back into thrust. s_max / coupling_max only act far from the path.
     asmc: {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 12, gamma: 0.5, alpha: 4, s_max: 4.0, coupling_max: 3.0}
     smc:  {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 12, s_max: 4.0, coupling_max: 3.0}
+    # baselines: the ideal-plant gains, with the attitude gain of each re-tuned for this rate loop (best of a
+    # small sweep each, the same effort as for the ASMC; see docs/paper_reproduction.md)
+    pid: {pos_p: 2.3, vel_p: 13, vel_i: 40, att_p: 10}
+    backstepping: {c1: 6, c2: 10, lam: 9, c3: 14}
+    geometric: {k_x: 207, k_v: 48, k_i: 270, k_R_rates: 7}
 thrust_model:                                # N -> PX4 normalized thrust (THR_MDL_FAC matches the motors)
   max_thrust_n: 100.0                        # motor data: 4 x 25 N
   curve_factor: 0.0

@@ -3,7 +3,7 @@
 Definitions (also in README.md, "Reading the results"):
 - settling_time_s: first time after which |e| stays <= 0.05 m to the end of the run (null if never).
 - max_error_after_settle_m: max |e| from SETTLE_DWELL_S after the settling time to the end (null if never
-  settled).  The dwell skips the tail of the transient through the band: without it the number would be
+  settled, or settled less than SETTLE_DWELL_S before the end: there is no steady state to measure).  The dwell skips the tail of the transient through the band: without it the number would be
   0.05 m by construction, whatever the steady-state error.
 - rmse_last_half_m: RMS of |e| over the second half of the run.
 - error_at_s: |e| at 5, 10 and 20 s (null beyond the run).
@@ -42,9 +42,8 @@ def tracking_metrics(t: np.ndarray, err: np.ndarray, thrust: np.ndarray, torque:
     """Metrics dict from time [s], |e| [m], thrust [N] and torque [N m] (n, 3) sampled at the control rate."""
     ts = settling_time(t, err)
     after = None
-    if ts is not None:
-        sel = t >= min(ts + SETTLE_DWELL_S, t[-1])
-        after = _f(np.max(err[sel]))
+    if ts is not None and ts + SETTLE_DWELL_S <= t[-1]:
+        after = _f(np.max(err[t >= ts + SETTLE_DWELL_S]))
     half = t >= 0.5 * duration_s
     rmse = _f(np.sqrt(np.mean(err[half] ** 2))) if np.any(half) else None
     at = {}

@@ -112,8 +112,8 @@ def figure_estimates(runs, cfg, path):
     ax.plot(t, L["m_hat"], label="m̂")
     ax.axhline(sc.vehicle.mass_kg, color="k", ls="--", label="true m")
     ax.axhline(sc.setup.nominal_mass_kg, color="0.5", ls=":", label="nominal")
-    for b in sc.setup.mass_bounds_kg:
-        ax.axhline(b, color="r", lw=0.8, ls="-.")
+    for i, b in enumerate(sc.setup.mass_bounds_kg):
+        ax.axhline(b, color="r", lw=0.8, ls="-.", label="projection bounds" if i == 0 else None)
     ax.set_ylabel("mass [kg]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -122,6 +122,10 @@ def figure_estimates(runs, cfg, path):
         ax.plot(t, L["I_hat"][:, i], label=f"Î{i + 1}")
     ax.axhline(sc.vehicle.inertia_kg_m2[0], color="k", ls="--", label="true I")
     ax.axhline(sc.setup.nominal_inertia_kg_m2[0], color="0.5", ls=":", label="nominal")
+    for i, b in enumerate(sc.setup.inertia_bounds_kg_m2):
+        ax.axhline(b, color="r", lw=0.8, ls="-.", label="projection bounds" if i == 0 else None)
+    if sc.setup.output == "rates":
+        ax.set_title("body-rate output: inertia not estimated (the autopilot makes the torque)", fontsize=8)
     ax.set_ylabel("inertia [kg m²]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -190,6 +194,11 @@ def main(argv=None) -> int:
     req = required_thrust(load_scenario(ROOT / "configs" / "paper.yaml"))
     mp = runs[("paper", "none", "asmc")].metrics
     mt = runs[("paper_tuned", "none", "asmc")].metrics
+    mr = runs[("paper_realistic", "none", "asmc")].metrics
+    mrd = runs[("paper_realistic", "paper", "asmc")].metrics
+    bl = [(runs[("paper_realistic", "none", c)].metrics["max_error_after_settle_m"], c) for c in CONTROLLERS[1:]]
+    bl = [(v, c) for v, c in bl if v is not None]
+    best_baseline = f"{fmt(min(bl)[0], 4)} m ({NAMES[min(bl)[1]]})" if bl else "none settling"
     rel = lambda p: Path(p).relative_to(out.parent).as_posix()  # noqa: E731
     doc = [
         "# The paper's simulation study, reproduced",
@@ -208,7 +217,8 @@ def main(argv=None) -> int:
         "## Where we disagree with the paper, and why",
         "",
         f"1. **Settling with the paper's gains takes much longer than 5 s.** Measured: "
-        f"{fmt(mp['settling_time_s'], 1)} s (|e| at 5/10/20 s = {fmt(mp['error_at_s']['5'])}/"
+        f"{'not within the 20 s run' if mp['settling_time_s'] is None else fmt(mp['settling_time_s'], 1) + ' s'} "
+        f"(|e| at 5/10/20 s = {fmt(mp['error_at_s']['5'])}/"
         f"{fmt(mp['error_at_s']['10'])}/{fmt(mp['error_at_s']['20'])} m). On the sliding surface S = 0 the error "
         f"obeys ė = −c e, a time constant of 1/c = 5 s for c = 0.2: from the initial |e(0)| = 3.7 m, reaching 0.05 m "
         f"takes about ln(3.7/0.05)/0.2 ≈ 21 s however fast S converges. The 5 s of Figure 1 cannot come from c = 0.2.",
@@ -235,7 +245,17 @@ def main(argv=None) -> int:
         "6. **The paper's printed law has misprints** (error quaternion order, Π, the implicit β); docs/theory.md "
         "gives the corrected derivation that all numbers here use.",
         "7. **The baselines' numbers in Table 3 are not reproducible as such**: the paper does not give their gains. "
-        "Ours are tuned to similar bandwidth and start from the same wrong nominal parameters (gains in the configs).",
+        "Ours are tuned to similar bandwidth (with integral action: without it the 0.5 kg mass error leaves a "
+        "0.06-0.09 m periodic error) and start from the same wrong nominal parameters; the same gains are used in "
+        "all three scenarios, so under `paper.yaml` the baselines fly with our gains while the ASMC flies Table 1's.",
+        f"8. **The claims hold on a vehicle that could exist.** On `paper_realistic.yaml` (body rates at 250 Hz through "
+        f"PX4's rate loop, motors with lag, thrust limit 92 N) the ASMC settles in {fmt(mr['settling_time_s'], 2)} s "
+        f"(the smooth join starts the reference at the vehicle) and its max error after settling is "
+        f"{fmt(mr['max_error_after_settle_m'], 4)} m without and {fmt(mrd['max_error_after_settle_m'], 4)} m with d(t), "
+        f"against {best_baseline} for the best baseline; m̂ ends at {fmt(mr['mass_estimate'])} kg. "
+        f"The paper's \"over 60 % less error than non-adaptive methods\": the fixed-parameter SMC with the same "
+        f"gains never settles there (RMS error over the last half {fmt(runs[('paper_realistic', 'none', 'smc')].metrics['rmse_last_half_m'], 3)} m "
+        f"against {fmt(mr['rmse_last_half_m'], 4)} m: the 0.5 kg mass error becomes a steady offset).",
         "",
     ]
     for cfg, title in (("paper", "paper's gains (Table 1)"), ("paper_tuned", "our gains, ideal plant"),

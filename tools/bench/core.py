@@ -12,6 +12,8 @@ Measures (after JIT warm-up, best of --repeat timing runs):
   closed_loop_realtime_factor   simulated / wall seconds of `offboard sim --config configs/paper.yaml`
                                 (20 s, 1 kHz controller and plant, metrics and full log included)
   realistic_realtime_factor     the same for configs/paper_realistic.yaml (250 Hz rates, 1 kHz plant)
+  controller_kernel_floor_us, plant_kernel_floor_us, closed_loop_floor_realtime_factor
+                                the same kernels called from a compiled loop: what is left without Python
 and the ratios ours / RotorPy's.  RotorPy is an optional extra: ``pip install -e '.[bench]'``; without it the
 RotorPy fields are null.
 """
@@ -81,6 +83,52 @@ def bench_ours(repeat: int) -> dict:
     return out
 
 
+def bench_floors(repeat: int) -> dict:
+    """The compiled floor: the same kernels called from a compiled loop (no Python, no dispatch, no objects)."""
+    from numba import njit
+
+    from offboard.control.asmc import _asmc_kernel
+    from offboard.scenario import load_scenario
+    from offboard.sim import build_controller
+    from offboard.state import VehicleState
+    from offboard.trajectory.paper import PaperTrajectory
+    from sitl_mock.plant import Plant, plant_step_kernel
+
+    sc = load_scenario(ROOT / "configs/paper.yaml")
+    ctl = build_controller(sc)
+    st = VehicleState.make(p=(1.0, 3.0, 2.0), v=(0.1, -0.2, 0.0), w=(0.01, 0.02, 0.0))
+    ref = PaperTrajectory().sample(0.3)
+
+    @njit
+    def ctl_loop(n, p, v, q, w, rd, est, par, lim):
+        acc = 0.0
+        for _ in range(n):
+            e = est.copy()
+            acc += _asmc_kernel(p, v, q, w, rd, 0.0, 0.0, 0.0, e, par, lim)[0]
+        return acc
+
+    plant = Plant(sc.vehicle, st)
+    plant.step(1e-3, thrust_n=34.3, torque_nm=np.zeros(3))
+    u = plant._u.copy()
+
+    @njit
+    def plant_loop(n, x, aux, pc, u, dterms, dsamp, ws, wnoise, work):
+        for _ in range(n):
+            plant_step_kernel(x, aux, pc, u, dterms, dsamp, False, ws, wnoise, 1e-3, work)
+        return x[0]
+
+    args_c = (st.p, st.v, st.q, st.w, ref.d, ctl._est, ctl._par, ctl._lim)
+    args_p = (plant._x.copy(), plant._aux.copy(), plant._pc, u, plant._dterms, plant._dsamp, plant._ws,
+              np.zeros((1, 3)), plant._work)
+    ctl_loop(10, *args_c)
+    plant_loop(10, *args_p)
+    n = 20000
+    c = min(timeit.repeat(lambda: ctl_loop(n, *args_c), number=1, repeat=repeat)) / n * 1e6
+    p = min(timeit.repeat(lambda: plant_loop(n, *args_p), number=1, repeat=repeat)) / n * 1e6
+    return {"controller_kernel_floor_us": c, "plant_kernel_floor_us": p,
+            "closed_loop_floor_realtime_factor": 1e3 / (c + p)}
+
+
 def bench_rotorpy(repeat: int) -> dict:
     try:
         from rotorpy.controllers.quadrotor_control import SE3Control
@@ -109,7 +157,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--repeat", type=int, default=5, help="timing repetitions (best is kept)")
     args = ap.parse_args(argv)
-    res = {**bench_ours(args.repeat), **bench_rotorpy(args.repeat)}
+    res = {**bench_ours(args.repeat), **bench_floors(args.repeat), **bench_rotorpy(args.repeat)}
     if res["rotorpy_se3_update_us"]:
         res["controller_update_ratio"] = res["controller_update_us"] / res["rotorpy_se3_update_us"]
         res["plant_step_ratio"] = res["plant_step_us"] / res["rotorpy_step_us"]
@@ -128,6 +176,8 @@ def main(argv=None) -> int:
         print(f"{name:28s} {ours:8.2f} us   vs {tname}: {th}   ratio {ratio}")
     print(f"{'vehicle advance (4 ms)':28s} {res['vehicle_advance_us']:8.2f} us   (4 RK4 steps + PX4 rate loop + motors)")
     print(f"closed loop, paper.yaml (1 kHz):          {res['closed_loop_realtime_factor']:.0f}x real time")
+    print(f"compiled floor: ASMC kernel {res['controller_kernel_floor_us']:.2f} us + plant kernel "
+          f"{res['plant_kernel_floor_us']:.2f} us per 1 ms step = {res['closed_loop_floor_realtime_factor']:.0f}x real time")
     print(f"closed loop, paper_realistic.yaml (250 Hz): {res['realistic_realtime_factor']:.0f}x real time")
     return 0
 
