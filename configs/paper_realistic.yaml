@@ -19,9 +19,11 @@ controller:
   gains:
     # k_beta [1/s] is the attitude loop's bandwidth on top of the feed-forward: kept well below the rate
     # loop's (~35 rad/s with this airframe's tune). gamma is lower than on the ideal plant: a fast mass
-    # estimate feeds the rate loop's lag back into thrust. s_max / coupling_max only act far from the path.
-    asmc: {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 12, gamma: 0.5, alpha: 4, s_max: 4.0, coupling_max: 3.0}
-    smc:  {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 12, s_max: 4.0, coupling_max: 3.0}
+    # estimate feeds the rate loop's lag back into thrust. s_max = 1 m/s and coupling_max = 1 rad/s act only
+    # off the path: a 1 m step is then flown at ~1 m/s and < 40 deg of tilt instead of bang-bang at the rate
+    # limit (with s_max 4 / coupling_max 3 a diagonal 1 m step ends in a limit cycle; tests/e2e/test_sim.py).
+    asmc: {c: 3.0, k_s: 20, k_omega: 15, k_q: 15, k_beta: 20, gamma: 0.5, alpha: 4, s_max: 1.0, coupling_max: 1.0}
+    smc:  {c: 3.0, k_s: 20, k_omega: 15, k_q: 15, k_beta: 20, s_max: 1.0, coupling_max: 1.0}
     # baselines: the ideal-plant gains, with the attitude gain of each re-tuned for this rate loop (best of a
     # small sweep each, the same effort as for the ASMC; see docs/paper_reproduction.md)
     pid: {pos_p: 2.3, vel_p: 13, vel_i: 40, att_p: 10}

@@ -9,7 +9,10 @@ simulation setup.  See configs/paper.yaml for a commented example.
     mission: {trajectory: {type: paper, join: {time_s: 4}}}   # join: optional, see offboard/trajectory
     initial_state: {position_m: [1, 3, 2], velocity_m_s: [0, 0, 0], attitude_xyzw: [0, 0, 0, 1],
                     body_rates_rad_s: [0, 0, 0]}
-    sim: {duration_s: 20, disturbance: none, seed: 0, wind: null, sensor_noise: null}
+    sim: {duration_s: 20, disturbance: none, seed: 0,
+          wind: {mean_m_s: [2, 0, 0], gust_std_m_s: [1, 1, 0.3], gust_time_constant_s: 2},      # optional
+          sensor_noise: {position_std_m: 0.01, velocity_std_m_s: 0.02, attitude_std_rad: 0.002,  # optional
+                         gyro_std_rad_s: 0.005, gyro_bias_rad_s: [0, 0, 0]}}
 """
 
 from __future__ import annotations
@@ -44,8 +47,8 @@ class Scenario:
     duration_s: float
     disturbance: str = "none"
     seed: int = 0
-    wind: Section | None = None
-    sensor_noise: Section | None = None
+    wind: dict | None = None  # keyword arguments of sitl_mock.plant.Wind
+    sensor_noise: dict | None = None  # keyword arguments of sitl_mock.plant.SensorNoise
     extra: dict = field(default_factory=dict)
 
     def with_overrides(self, *, controller=None, disturbance=None, duration_s=None, seed=None) -> "Scenario":
@@ -80,6 +83,22 @@ def _initial_state(sec: Section) -> VehicleState:
         q / n,
         sec.vector("body_rates_rad_s", 3, [0.0, 0.0, 0.0]),
     )
+
+
+def _wind(sec: Section) -> dict:
+    sec.check_keys({"mean_m_s", "gust_std_m_s", "gust_time_constant_s"})
+    return {"mean_m_s": tuple(sec.vector("mean_m_s", 3, [0.0] * 3)),
+            "gust_std_m_s": tuple(sec.vector("gust_std_m_s", 3, [0.0] * 3)),
+            "gust_time_constant_s": sec.positive("gust_time_constant_s", 2.0)}
+
+
+def _sensor_noise(sec: Section) -> dict:
+    sec.check_keys({"position_std_m", "velocity_std_m_s", "attitude_std_rad", "gyro_std_rad_s", "gyro_bias_rad_s"})
+    return {"position_std_m": sec.number("position_std_m", 0.0, lo=0.0),
+            "velocity_std_m_s": sec.number("velocity_std_m_s", 0.0, lo=0.0),
+            "attitude_std_rad": sec.number("attitude_std_rad", 0.0, lo=0.0),
+            "gyro_std_rad_s": sec.number("gyro_std_rad_s", 0.0, lo=0.0),
+            "gyro_bias_rad_s": tuple(sec.vector("gyro_bias_rad_s", 3, [0.0] * 3))}
 
 
 def scenario_from_section(top: Section, base_dir: Path) -> Scenario:
@@ -126,8 +145,8 @@ def scenario_from_section(top: Section, base_dir: Path) -> Scenario:
         duration_s=sim.positive("duration_s", 20.0),
         disturbance=sim.string("disturbance", "none", choices=DISTURBANCES),
         seed=int(sim.number("seed", 0)),
-        wind=sim.section("wind") if sim.has("wind") else None,
-        sensor_noise=sim.section("sensor_noise") if sim.has("sensor_noise") else None,
+        wind=_wind(sim.section("wind")) if sim.has("wind") else None,
+        sensor_noise=_sensor_noise(sim.section("sensor_noise")) if sim.has("sensor_noise") else None,
     )
 
 

@@ -23,7 +23,7 @@ from offboard.scenario import Scenario
 from offboard.state import VehicleState
 from offboard.math.rotations import quat_to_euler
 from offboard.trajectory import join_section, make_trajectory, with_join
-from sitl_mock.plant import paper_disturbance
+from sitl_mock.plant import SensorNoise, Wind, paper_disturbance
 from sitl_mock.vehicle import SimVehicle
 
 DIVERGENCE_M = 50.0  # |e| beyond this is a divergence, the run stops
@@ -56,17 +56,11 @@ def build_reference(sc: Scenario):
 
 
 def build_vehicle(sc: Scenario) -> SimVehicle:
+    """The true vehicle with the scenario's disturbance, wind and sensor noise, all seeded by ``sc.seed``."""
     dist = paper_disturbance if sc.disturbance == "paper" else None
-    kw = {}
-    if sc.wind is not None:
-        from sitl_mock.plant import wind_from_section
-
-        kw["wind"] = wind_from_section(sc.wind, seed=sc.seed)
-    if sc.sensor_noise is not None:
-        from sitl_mock.plant import sensor_noise_from_section
-
-        kw["sensor_noise"] = sensor_noise_from_section(sc.sensor_noise, seed=sc.seed)
-    return SimVehicle(sc.vehicle, sc.initial, disturbance=dist, seed=sc.seed, **kw)
+    wind = Wind(**sc.wind, seed=sc.seed) if sc.wind is not None else None
+    noise = SensorNoise(**sc.sensor_noise, seed=sc.seed) if sc.sensor_noise is not None else None
+    return SimVehicle(sc.vehicle, sc.initial, disturbance=dist, wind=wind, sensor_noise=noise, seed=sc.seed)
 
 
 def build_controller(sc: Scenario, name: str | None = None) -> Controller:

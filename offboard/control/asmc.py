@@ -36,6 +36,7 @@ from numba import njit
 
 from offboard.config import Section
 from offboard.control.base import Command, Controller, ControllerSetup
+from offboard.control.saturation import clamp_body_rates, clamp_each
 from offboard.control.thrust_attitude import force_to_attitude, jet_clip_norm, limit_force
 from offboard.math.projection import projected_step
 from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi, skew
@@ -193,21 +194,8 @@ def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
     M = wxIw - I_hat * a_t + I_hat * dwd_b + I_hat * beta_d - k_om * X - k_q * qv  # (A10)
     rates = wd_b + beta  # (A12)
 
-    rate_sat = False
-    torque_sat = False
-    for i in range(3):
-        if rates[i] > lim[3 + i]:
-            rates[i] = lim[3 + i]
-            rate_sat = True
-        elif rates[i] < -lim[3 + i]:
-            rates[i] = -lim[3 + i]
-            rate_sat = True
-        if M[i] > lim[6 + i]:
-            M[i] = lim[6 + i]
-            torque_sat = True
-        elif M[i] < -lim[6 + i]:
-            M[i] = -lim[6 + i]
-            torque_sat = True
+    rate_sat = clamp_body_rates(rates, lim[3], lim[4], lim[5])
+    torque_sat = clamp_each(M, lim, 6)
 
     out[27:31] = est  # the estimates this update used (before the adaptation step below)
 
