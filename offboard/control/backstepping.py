@@ -53,7 +53,9 @@ from numba import njit
 
 from offboard.config import Section
 from offboard.control.base import Command, Controller, ControllerSetup
+from offboard.control.saturation import clamp_body_rates, clamp_each
 from offboard.control.thrust_attitude import force_to_attitude, limit_force
+from offboard.math.small import mtv3
 from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi
 from offboard.state import Reference, VehicleState
 
@@ -98,15 +100,6 @@ class BacksteppingGains:
             k_q=sec.positive("k_q", d.k_q),
             c4=sec.positive("c4", d.c4),
         )
-
-
-@njit(cache=True)
-def _tmul(R, x):
-    """R^T x for a 3x3 R (explicit loops: numba's @ on tiny arrays goes through BLAS and costs more)."""
-    out = np.empty(3)
-    for j in range(3):
-        out[j] = R[0, j] * x[0] + R[1, j] * x[1] + R[2, j] * x[2]
-    return out
 
 
 @njit(cache=True)
@@ -156,8 +149,8 @@ def _backstepping_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, tor
     qv = qe[0:3]
     eta = qe[3]
     Re = rot_bi(qe)
-    wd_b = _tmul(Re, wd)  # R(Q~)^T Omega_d
-    dwd_b = _tmul(Re, dwd)
+    wd_b = mtv3(Re, wd)  # R(Q~)^T Omega_d
+    dwd_b = mtv3(Re, dwd)
     we = w - wd_b
     qxw = cross(qv, we)
     wexwd = cross(we, wd_b)
@@ -175,21 +168,10 @@ def _backstepping_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, tor
 
     rate_sat = False
     torque_sat = False
-    for i in range(3):
-        if torque_mode:
-            if M[i] > lim[6 + i]:
-                M[i] = lim[6 + i]
-                torque_sat = True
-            elif M[i] < -lim[6 + i]:
-                M[i] = -lim[6 + i]
-                torque_sat = True
-        else:
-            if alpha3[i] > lim[3 + i]:
-                alpha3[i] = lim[3 + i]
-                rate_sat = True
-            elif alpha3[i] < -lim[3 + i]:
-                alpha3[i] = -lim[3 + i]
-                rate_sat = True
+    if torque_mode:
+        torque_sat = clamp_each(M, lim, 6)
+    else:
+        rate_sat = clamp_body_rates(alpha3, lim[3], lim[4], lim[5])
 
     # ---- diagnostics (before the integrator step: values used by this update)
     V = 0.0

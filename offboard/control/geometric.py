@@ -38,7 +38,9 @@ from numba import njit
 
 from offboard.config import Section
 from offboard.control.base import Command, Controller, ControllerSetup
+from offboard.control.saturation import clamp_body_rates, clamp_each, clamp_scalar
 from offboard.control.thrust_attitude import force_to_attitude, limit_force
+from offboard.math.small import dot3, mtv3
 from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi
 from offboard.state import Reference, VehicleState
 
@@ -84,29 +86,6 @@ class GeometricGains:
 
 
 @njit(cache=True)
-def _clamp(x, lo, hi):
-    if x > hi:
-        return hi, True
-    if x < lo:
-        return lo, True
-    return x, False
-
-
-@njit(cache=True)
-def _tmul(R, x):
-    """R^T x for a 3x3 R (explicit loops: numba's @ on tiny arrays goes through BLAS and costs more)."""
-    out = np.empty(3)
-    for j in range(3):
-        out[j] = R[0, j] * x[0] + R[1, j] * x[1] + R[2, j] * x[2]
-    return out
-
-
-@njit(cache=True)
-def _dot3(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-@njit(cache=True)
 def _geometric_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque_mode, dt):
     """One update.  par = [k_x, k_v, k_i, i_max, k_R, k_Omega, k_R_rates, g, m, J1, J2, J3];
     lim = [t_min, t_max, tilt_max, rate_max x3, torque_max x3]; xs = [e_i x3] is updated in place."""
@@ -130,7 +109,7 @@ def _geometric_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque
         Fj[0, i] = k_x * ex[i] + k_v * ev[i] + k_i * ei[i] - m * ra[i]
     Fj[0, 2] += m * g
     Fl0, _, _, _ = limit_force(Fj, lim[2], t_min, t_max)
-    f0, _ = _clamp(_dot3(Fl0[0], b3), t_min, t_max)
+    f0, _ = clamp_scalar(dot3(Fl0[0], b3), t_min, t_max)
     ea = np.empty(3)
     for i in range(3):
         ea[i] = -f0 * b3[i] / m - ra[i]
@@ -138,13 +117,13 @@ def _geometric_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque
     for i in range(3):
         Fj[1, i] = k_x * ev[i] + k_v * ea[i] + k_i * ex[i] - m * rj[i]
     Fl1, _, _, _ = limit_force(Fj, lim[2], t_min, t_max)
-    f_raw = _dot3(Fl1[0], b3)
-    f1 = 0.0 if (f_raw > t_max or f_raw < t_min) else _dot3(Fl1[1], b3) + _dot3(Fl1[0], db3)
+    f_raw = dot3(Fl1[0], b3)
+    f1 = 0.0 if (f_raw > t_max or f_raw < t_min) else dot3(Fl1[1], b3) + dot3(Fl1[0], db3)
     for i in range(3):
         ej = -(f1 * b3[i] + f0 * db3[i]) / m - rj[i]
         Fj[2, i] = k_x * ea[i] + k_v * ej + k_i * ev[i] - m * rs[i]
     Tn, qd, wd, dwd, Fl, tilt_sat, thrust_sat = force_to_attitude(Fj, yaw3, lim[2], t_min, t_max)
-    f, f_sat = _clamp(_dot3(Fl, b3), t_min, t_max)
+    f, f_sat = clamp_scalar(dot3(Fl, b3), t_min, t_max)
     thrust_sat = thrust_sat or f_sat
 
     # ---- rotational loop
@@ -157,8 +136,8 @@ def _geometric_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque
     eR[0] = 0.5 * (Rt[2, 1] - Rt[1, 2])
     eR[1] = 0.5 * (Rt[0, 2] - Rt[2, 0])
     eR[2] = 0.5 * (Rt[1, 0] - Rt[0, 1])
-    wd_b = _tmul(Rt, wd)  # R^T R_d Omega_d
-    dwd_b = _tmul(Rt, dwd)
+    wd_b = mtv3(Rt, wd)  # R^T R_d Omega_d
+    dwd_b = mtv3(Rt, dwd)
     Jw = J * w
     wxJw = cross(w, Jw)
     wxwd = cross(w, wd_b)
@@ -168,16 +147,15 @@ def _geometric_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque
     rate_sat = False
     torque_sat = False
     for i in range(3):
-        eW = w[i] - wd_b[i]
-        M[i] = -k_R * eR[i] - k_W * eW + wxJw[i] - J[i] * (wxwd[i] - dwd_b[i])
+        M[i] = -k_R * eR[i] - k_W * (w[i] - wd_b[i]) + wxJw[i] - J[i] * (wxwd[i] - dwd_b[i])
         rates[i] = wd_b[i] - k_Rr * eR[i]
-        if torque_mode:
-            M[i], s = _clamp(M[i], -lim[6 + i], lim[6 + i])
-            torque_sat = torque_sat or s
-            X[i] = eW
-        else:
-            rates[i], s = _clamp(rates[i], -lim[3 + i], lim[3 + i])
-            rate_sat = rate_sat or s
+    if torque_mode:
+        torque_sat = clamp_each(M, lim, 6)
+        for i in range(3):
+            X[i] = w[i] - wd_b[i]
+    else:
+        rate_sat = clamp_body_rates(rates, lim[3], lim[4], lim[5])
+        for i in range(3):
             X[i] = w[i] - rates[i]
 
     # ---- integral with clamp and anti-windup
@@ -185,7 +163,7 @@ def _geometric_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque
     if k_i > 0.0 and not (thrust_sat or tilt_sat or inner_sat):
         cmax = i_max / k_i
         for i in range(3):
-            xs[i], _ = _clamp(ei[i] + dt * ex[i], -cmax, cmax)
+            xs[i], _ = clamp_scalar(ei[i] + dt * ex[i], -cmax, cmax)
 
     out[0] = f
     out[1:4] = rates

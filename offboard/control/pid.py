@@ -40,7 +40,9 @@ from numba import njit
 
 from offboard.config import Section
 from offboard.control.base import Command, Controller, ControllerSetup
+from offboard.control.saturation import clamp_body_rates, clamp_scalar
 from offboard.control.thrust_attitude import force_to_attitude
+from offboard.math.small import mtv3
 from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi
 from offboard.state import Reference, VehicleState
 
@@ -102,24 +104,6 @@ class PIDGains:
 
 
 @njit(cache=True)
-def _clamp(x, lo, hi):
-    if x > hi:
-        return hi, True
-    if x < lo:
-        return lo, True
-    return x, False
-
-
-@njit(cache=True)
-def _tmul(R, x):
-    """R^T x for a 3x3 R (explicit loops: numba's @ on tiny arrays goes through BLAS and costs more)."""
-    out = np.empty(3)
-    for j in range(3):
-        out[j] = R[0, j] * x[0] + R[1, j] * x[1] + R[2, j] * x[2]
-    return out
-
-
-@njit(cache=True)
 def _pid_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque_mode, dt):
     """One cascaded-PID update.  par = [pos_p x3, vel_p x3, vel_i x3, vel_d x3, att_p x3, rate_p x3,
     rate_i x3, rate_d x3, vel_i_max, a_vel (LPF coefficient), rate_i_max, a_rate, g, m, I x3];
@@ -150,12 +134,11 @@ def _pid_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque_mode,
         for i in range(4):
             qe[i] = -qe[i]
     Re = rot_bi(qe)
-    wff = _tmul(Re, wd)
+    wff = mtv3(Re, wd)
     rates = np.empty(3)
-    rate_sat = False
     for i in range(3):
-        rates[i], s = _clamp(wff[i] - par[12 + i] * 2.0 * qe[i], -lim[3 + i], lim[3 + i])
-        rate_sat = rate_sat or s
+        rates[i] = wff[i] - par[12 + i] * 2.0 * qe[i]
+    rate_sat = clamp_body_rates(rates, lim[3], lim[4], lim[5])
 
     # ---- rate PID (torque output)
     M = np.zeros(3)
@@ -167,16 +150,16 @@ def _pid_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque_mode,
                 xs[15 + i] += a_rate * ((w[i] - xs[12 + i]) / dt - xs[15 + i])
             ew = rates[i] - w[i]
             M[i] = I[i] * (par[15 + i] * ew + xs[3 + i] - par[21 + i] * xs[15 + i]) + wxIw[i]
-            M[i], s = _clamp(M[i], -lim[6 + i], lim[6 + i])
+            M[i], s = clamp_scalar(M[i], -lim[6 + i], lim[6 + i])
             torque_sat = torque_sat or s
         if not torque_sat:
             for i in range(3):
-                xs[3 + i], _ = _clamp(xs[3 + i] + par[18 + i] * (rates[i] - w[i]) * dt, -rate_i_max, rate_i_max)
+                xs[3 + i], _ = clamp_scalar(xs[3 + i] + par[18 + i] * (rates[i] - w[i]) * dt, -rate_i_max, rate_i_max)
 
     # ---- velocity integrator (conditional anti-windup) and derivative memories
     if not (thrust_sat or tilt_sat or rate_sat or torque_sat):
         for i in range(3):
-            xs[i], _ = _clamp(xs[i] + par[6 + i] * ev[i] * dt, -vel_i_max, vel_i_max)
+            xs[i], _ = clamp_scalar(xs[i] + par[6 + i] * ev[i] * dt, -vel_i_max, vel_i_max)
     for i in range(3):
         xs[6 + i] = v[i]
         xs[12 + i] = w[i]

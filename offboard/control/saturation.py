@@ -45,3 +45,13 @@ def clamp_each(x, lim, offset):
             x[i] = -lim[offset + i]
             sat = True
     return sat
+
+
+@njit(cache=True)
+def clamp_scalar(x, lo, hi):
+    """(x clipped into [lo, hi], whether it was clipped)."""
+    if x > hi:
+        return hi, True
+    if x < lo:
+        return lo, True
+    return x, False

@@ -182,8 +182,13 @@ def test_rate_limit_bites_and_is_flagged(cls):
     ctl = cls(make_setup("rates", Limits(rate_max_rad_s=(0.1, 0.2, 0.3))))
     st = VehicleState.make(p=P_D, q=quat_from_euler(0.5, -0.4, 0.6))
     cmd = ctl.update(0.0, st, Reference.hover(P_D))
+    free = cls(make_setup("rates", Limits())).update(0.0, st, Reference.hover(P_D))
     assert cmd.diag.rate_sat and not cmd.diag.torque_sat
-    assert np.allclose(np.abs(cmd.rates), [0.1, 0.2, 0.3])
+    r, f = np.abs(cmd.rates), free.rates
+    assert r[0] <= 0.1 + 1e-12 and r[1] <= 0.2 + 1e-12 and r[2] == pytest.approx(0.3)
+    assert max(r[0] / 0.1, r[1] / 0.2) == pytest.approx(1.0)  # the binding axis is at its limit
+    # roll and pitch are scaled together: the direction of the tilt demand is kept
+    np.testing.assert_allclose(cmd.rates[:2] / np.linalg.norm(cmd.rates[:2]), f[:2] / np.linalg.norm(f[:2]))
 
 
 @pytest.mark.parametrize("cls", CONTROLLERS, ids=ids)
