@@ -1,0 +1,144 @@
+"""MAVLink messages <-> our records: the only place that knows MAVLink field order, w-first quaternions and
+normalized thrust.
+
+In: ``StateAssembler`` builds a :class:`~offboard.state.VehicleState` (scalar-last, NED/FRD, vehicle time) from
+ODOMETRY, or from ATTITUDE_QUATERNION + LOCAL_POSITION_NED, rejecting (and counting, by reason) samples with
+non-finite fields, a non-unit quaternion or a frame we do not understand.
+Out: ``attitude_target`` encodes a body-rate + thrust command as SET_ATTITUDE_TARGET with type_mask 128
+(ATTITUDE_IGNORE: PX4 then runs only its rate loop; protocol.md section 2) and thrust in [0, 1] through the
+explicit thrust model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink2
+
+from offboard.control.thrust_model import ThrustModel
+from offboard.link.frames import from_mavlink_quat, to_mavlink_quat
+from offboard.state import VehicleState
+
+MAV_FRAME_LOCAL_NED = 1
+MAV_FRAME_BODY_NED = 8
+MAV_FRAME_BODY_FRD = 12
+MAV_FRAME_LOCAL_FRD = 20
+ATTITUDE_IGNORE = 128
+THROTTLE_IGNORE = 64
+IDENTITY_WXYZ = (1.0, 0.0, 0.0, 0.0)
+
+
+def _finite(*xs) -> bool:
+    return all(math.isfinite(float(x)) for x in xs)
+
+
+@dataclass
+class StateAssembler:
+    """Vehicle state from the autopilot's telemetry (see the module docstring).
+
+    max_skew_s: attitude and position older than each other by more than this are not combined.
+    ``latest``/``latest_rx``: the newest complete state and its receive time (the caller's clock).
+    """
+
+    max_skew_s: float = 0.05
+    latest: VehicleState | None = None
+    latest_rx: float = -math.inf
+    source: str = ""
+    rejected: dict = field(default_factory=dict)
+    _att: tuple | None = None  # (t, q, w)
+    _pos: tuple | None = None  # (t, p, v)
+
+    def _reject(self, why: str) -> None:
+        self.rejected[why] = self.rejected.get(why, 0) + 1
+
+    def handle(self, msg, t_rx: float) -> VehicleState | None:
+        """Feed one message; returns the new state when this message completed one, else None."""
+        kind = msg.get_type()
+        if kind == "ODOMETRY":
+            return self._odometry(msg, t_rx)
+        if kind == "ATTITUDE_QUATERNION":
+            vals = (msg.q1, msg.q2, msg.q3, msg.q4, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+            if not _finite(*vals):
+                self._reject("ATTITUDE_QUATERNION: non-finite field")
+                return None
+            try:
+                q = from_mavlink_quat(vals[:4])
+            except ValueError:
+                self._reject("ATTITUDE_QUATERNION: not a unit quaternion")
+                return None
+            self._att = (msg.time_boot_ms * 1e-3, q, np.array(vals[4:7], dtype=float))
+        elif kind == "LOCAL_POSITION_NED":
+            vals = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
+            if not _finite(*vals):
+                self._reject("LOCAL_POSITION_NED: non-finite field")
+                return None
+            self._pos = (msg.time_boot_ms * 1e-3, np.array(vals[:3], dtype=float), np.array(vals[3:], dtype=float))
+        else:
+            return None
+        if self._att is None or self._pos is None:
+            return None
+        if abs(self._att[0] - self._pos[0]) > self.max_skew_s:
+            return None  # wait for the other half of a consistent pair
+        t = max(self._att[0], self._pos[0])
+        st = VehicleState(t, self._pos[1].copy(), self._pos[2].copy(), self._att[1].copy(), self._att[2].copy())
+        return self._publish(st, t_rx, "ATTITUDE_QUATERNION+LOCAL_POSITION_NED")
+
+    def _odometry(self, msg, t_rx: float) -> VehicleState | None:
+        vals = (msg.x, msg.y, msg.z, *msg.q, msg.vx, msg.vy, msg.vz, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+        if not _finite(*vals):
+            self._reject("ODOMETRY: non-finite field")
+            return None
+        if msg.frame_id not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_FRD):
+            self._reject(f"ODOMETRY: pose frame_id {msg.frame_id} (need LOCAL_NED)")
+            return None
+        try:
+            q = from_mavlink_quat(msg.q)
+        except ValueError:
+            self._reject("ODOMETRY: not a unit quaternion")
+            return None
+        v = np.array((msg.vx, msg.vy, msg.vz), dtype=float)
+        if msg.child_frame_id in (MAV_FRAME_BODY_FRD, MAV_FRAME_BODY_NED):
+            from offboard.math.rotations import rot_bi
+
+            v = rot_bi(q) @ v  # body-frame twist -> NED
+        elif msg.child_frame_id not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_FRD):
+            self._reject(f"ODOMETRY: child_frame_id {msg.child_frame_id} (need LOCAL_NED or BODY_FRD)")
+            return None
+        st = VehicleState(msg.time_usec * 1e-6, np.array((msg.x, msg.y, msg.z), dtype=float), v, q,
+                          np.array((msg.rollspeed, msg.pitchspeed, msg.yawspeed), dtype=float))
+        return self._publish(st, t_rx, "ODOMETRY")
+
+    def _publish(self, st: VehicleState, t_rx: float, source: str) -> VehicleState:
+        self.latest, self.latest_rx, self.source = st, t_rx, source
+        return st
+
+    def age(self, now: float) -> float:
+        """Seconds (caller's clock) since the newest complete state arrived (inf if none yet)."""
+        return now - self.latest_rx
+
+
+def attitude_target(rates_rad_s, thrust_n: float, thrust_model: ThrustModel, *, time_boot_ms: int,
+                    target_system: int, target_component: int = 0):
+    """SET_ATTITUDE_TARGET for body rates [rad/s, FRD] + collective thrust [N]; raises ValueError on non-finite
+    input (a NaN must never reach the autopilot: the caller falls back to a safe command)."""
+    r = [float(x) for x in rates_rad_s]
+    if not _finite(*r, thrust_n):
+        raise ValueError(f"refusing to encode a non-finite setpoint: rates {r}, thrust {thrust_n} N")
+    u = thrust_model.to_normalized(thrust_n)
+    return mavlink2.MAVLink_set_attitude_target_message(
+        int(time_boot_ms) & 0xFFFFFFFF, target_system, target_component, ATTITUDE_IGNORE, list(IDENTITY_WXYZ),
+        r[0], r[1], r[2], u)
+
+
+def decode_attitude_target(msg) -> tuple[np.ndarray | None, np.ndarray | None, float | None]:
+    """(q scalar-last or None if ignored, body rates or None if roll/pitch ignored, thrust or None)."""
+    q = None if msg.type_mask & ATTITUDE_IGNORE else from_mavlink_quat(msg.q)
+    rates = None if (msg.type_mask & 0b11) else np.array((msg.body_roll_rate, msg.body_pitch_rate,
+                                                            msg.body_yaw_rate if not msg.type_mask & 4 else math.nan))
+    thrust = None if msg.type_mask & THROTTLE_IGNORE else float(msg.thrust)
+    return q, rates, thrust
+
+
+__all__ = ["StateAssembler", "attitude_target", "decode_attitude_target", "to_mavlink_quat"]
