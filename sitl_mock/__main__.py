@@ -270,8 +270,9 @@ def main(argv=None) -> int:
     from sitl_mock.server import MockServer
     try:
         server = MockServer(cfg)
-    except ValueError as e:
-        ap.error(str(e))
+    except ValueError as e:  # e.g. an unknown or out-of-range --param, a bad --link
+        names = [n for n, _ in (a.param or []) if n in str(e)]
+        ap.error(f"argument --param {names[0]}: {e}" if names else str(e))
     try:
         return server.run()
     except OSError as e:

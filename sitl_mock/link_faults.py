@@ -22,9 +22,9 @@ sequence of datagrams, and turning one fault on does not change which datagrams 
 Vehicle faults (:class:`VehicleFaults`): sensor noise and gyro bias from boot (a
 :class:`sitl_mock.plant.SensorNoise` given to the SimVehicle), and events scheduled in vehicle time --
 :class:`WindChange` (the wind becomes a new mean + Gauss-Markov gusts at t), :class:`PayloadDrop` (the mass
-steps to a new value), :class:`MotorLoss` (motor i's efficiency steps to e) and :class:`BatterySag` (handed
-to the autopilot's battery model through ``battery_sag(volts, now)`` when the personality has one; otherwise
-the server logs that it cannot apply it).
+steps to a new value), :class:`MotorLoss` (motor i's efficiency steps to e) and :class:`BatterySag` (an extra
+voltage drop handed to the autopilot's battery model through ``set_battery_sag(volts)`` when the personality
+has one; otherwise the server logs that it cannot apply it; a later sag replaces an earlier one, 0 clears).
 """
 
 from __future__ import annotations
@@ -253,12 +253,12 @@ def apply_event(event, vehicle, autopilot, seed: int, index: int) -> str:
         return (f"wind -> mean {tuple(round(x, 2) for x in event.mean_m_s)} m/s, gust std "
                 f"{tuple(round(x, 2) for x in event.gust_std_m_s)} m/s, tau {event.gust_tau_s:g} s")
     if isinstance(event, BatterySag):
-        hook = getattr(autopilot, "battery_sag", None)
+        hook = getattr(autopilot, "set_battery_sag", None)
         if callable(hook):
-            hook(event.volts, event.t_s)
-            return f"battery sag: -{event.volts:.2f} V"
+            hook(event.volts)
+            return f"battery sag: pack voltage -{event.volts:.2f} V"
         return (f"battery sag of {event.volts:.2f} V NOT applied: the {getattr(autopilot, 'name', '?')} "
-                "personality exposes no battery_sag(volts, now) hook")
+                "personality has no battery model hook (set_battery_sag)")
     raise TypeError(f"not a vehicle fault event: {event!r}")
 
 

@@ -28,15 +28,15 @@ messages the personality refuses (``Outcome.rejected``).  Nothing a peer sends c
 
 Time.  ``k`` physics steps of ``1 / physics_hz`` since boot; vehicle time ``now = k / physics_hz``.  The
 simulation runs in *ticks*: ``autopilot.step(now)`` then ``vehicle.advance`` to the next tick boundary, then
-delayed datagrams due and the telemetry due are sent.  Tick boundaries are the rate-loop periods (400 Hz on the
-paper airframe: ticks of 2 or 3 physics steps, 2.5 ms on average; every physics step on an ideal plant), plus
-every fault event time and, in lockstep, every lockstep period.  The rate loop and physics themselves run
-inside ``SimVehicle.advance``.  Datagrams arriving between ticks are handled at the current ``now``.
+delayed datagrams due and the telemetry due are sent.  Ticks are a whole number of physics steps, the same
+every time, at least as often as the rate loop runs (400 Hz rate loop on 1 kHz physics: 2 steps, 500 Hz; an
+ideal plant: every step); in lockstep one tick is one lockstep period.  Fault event times and the duration's
+end split a tick.  The rate loop and physics themselves run inside ``SimVehicle.advance``.  Datagrams arriving between ticks are handled at the current ``now``.
 
 * real time (default): the clock is paced by the wall clock times ``speed``;
 * lockstep: the simulation advances one lockstep period (default 4 ms) at a time; after a period in which a
-  state message (ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ODOMETRY) went out on the lockstep link
-  (link 0 by default), it waits until that link delivers a setpoint message (SET_ATTITUDE_TARGET,
+  state message (ATTITUDE_QUATERNION or ODOMETRY; LOCAL_POSITION_NED and the rest go along as due) went out on
+  the lockstep link (link 0 by default), it waits until that link delivers a setpoint message (SET_ATTITUDE_TARGET,
   SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT, SET_ACTUATOR_CONTROL_TARGET) or ``lockstep_timeout_s`` of wall
   time passes.  A controller that answers each state batch with datagrams whose last one is a setpoint is
   served at exactly the vehicle time the state was sent for, so the same seed gives the same flight, bit for
@@ -79,11 +79,8 @@ log = logging.getLogger("sitl_mock")
 
 HEARTBEAT_ID = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 STATUSTEXT_ID = mavlink.MAVLINK_MSG_ID_STATUSTEXT
-#: messages that carry the vehicle state a controller answers in lockstep
-STATE_MSG_IDS = frozenset({
-    mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_ODOMETRY,
-})
+#: the state messages a controller answers in lockstep (LOCAL_POSITION_NED etc. ride along as due)
+STATE_MSG_IDS = frozenset({mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_ODOMETRY})
 #: setpoint messages: any of them answers a state message in lockstep
 SETPOINT_MSG_IDS = frozenset({
     mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
@@ -126,12 +123,32 @@ class LinkSpec:
     remote: tuple[str, int] | None = None
     follow_sender: bool = True
     url: str = ""
+    mode: str = "onboard"  # PX4 mavlink mode of the link: its default streams ("onboard" or "normal")
 
     @classmethod
     def parse(cls, url: str, name: str | None = None) -> "LinkSpec":
-        """``udpin://HOST:PORT``, ``udpout://HOST:PORT`` or ``udp://[BIND_HOST:]PORT@HOST:PORT``; ValueError
-        with the reason otherwise."""
+        """``udpin://HOST:PORT``, ``udpout://HOST:PORT`` or ``udp://[BIND_HOST:]PORT@HOST:PORT``, optionally
+        followed by ``?mode=onboard|normal`` (PX4's ``mavlink start -m``: which default streams the link gets;
+        default onboard); ValueError with the reason otherwise."""
+        spec = cls._parse(url, name)
+        return spec
+
+    @classmethod
+    def _parse(cls, url: str, name: str | None) -> "LinkSpec":
         u = url.strip()
+        mode = "onboard"
+        if "?" in u:
+            u, query = u.split("?", 1)
+            for item in query.split("&"):
+                key, _, val = item.partition("=")
+                if key != "mode" or val not in ("onboard", "normal"):
+                    raise ValueError(f"{url!r}: unknown option {item!r} (only mode=onboard or mode=normal)")
+                mode = val
+        spec = cls._parse_addr(u, url, name)
+        return cls(spec.name, spec.bind, spec.remote, spec.follow_sender, url, mode)
+
+    @classmethod
+    def _parse_addr(cls, u: str, url: str, name: str | None) -> "LinkSpec":
         for short in ("udpin:", "udpout:"):  # also accept pymavlink's "udpin:HOST:PORT"
             if u.startswith(short) and not u.startswith(short + "//"):
                 u = short + "//" + u[len(short):]
@@ -180,8 +197,8 @@ def px4_default_links(instance: int = 0) -> list[LinkSpec]:
         raise ValueError(f"instance must be >= 0, got {instance}")
     api_remote = 14540 + n if n <= 9 else 14549
     return [
-        LinkSpec("offboard", ("0.0.0.0", 14580 + n), ("127.0.0.1", api_remote), True, "px4 offboard"),
-        LinkSpec("gcs", ("0.0.0.0", 18570 + n), ("127.0.0.1", 14550), True, "px4 gcs"),
+        LinkSpec("offboard", ("0.0.0.0", 14580 + n), ("127.0.0.1", api_remote), True, "px4 offboard", "onboard"),
+        LinkSpec("gcs", ("0.0.0.0", 18570 + n), ("127.0.0.1", 14550), True, "px4 gcs", "normal"),
     ]
 
 
@@ -281,7 +298,7 @@ class ServerConfig:
     compid: int = 1
     initial_state: VehicleState | None = None  # None: at rest on the ground below the origin
     autopilot_factory: Callable | None = None  # (vehicle, sysid=, compid=, params=) -> Autopilot
-    autopilot_hz: float | None = None  # None: the vehicle's rate-loop rate (physics rate on an ideal plant)
+    autopilot_hz: float | None = None  # None: the rate-loop rate (physics rate on an ideal plant); lockstep: its rate
     status_interval_s: float = 10.0  # wall seconds between summary log lines (0: never)
     trace_states: bool = False  # record (now, true state vector) after every tick in MockServer.trace
 
@@ -312,13 +329,11 @@ def _default_factory(cfg: ServerConfig):
         kw: dict[str, Any] = {"sysid": sysid, "compid": compid, "params": dict(params)}
         if cfg.home is not None:
             try:
-                accepts_home = "home" in inspect.signature(make_autopilot).parameters
-            except (TypeError, ValueError):
-                accepts_home = False
-            if accepts_home:
-                kw["home"] = tuple(cfg.home)
-            else:
-                log.warning("--home given but make_autopilot() takes no home: ignored")
+                return make_autopilot(cfg.personality, vehicle, home=tuple(cfg.home), **kw)
+            except TypeError as e:
+                if "home" not in str(e):
+                    raise
+                log.warning("--home given but the %s personality takes no home: ignored", cfg.personality)
         return make_autopilot(cfg.personality, vehicle, **kw)
     return make
 
@@ -360,16 +375,20 @@ class MockServer:
         self.sysid = int(self.autopilot.sysid)
         self.compid = int(self.autopilot.compid)
         # time base
+        self._period_steps = max(1, int(round(cfg.lockstep_period_s * self.physics_hz)))
         if cfg.autopilot_hz is not None:
             ap_hz = float(cfg.autopilot_hz)
+        elif cfg.lockstep:  # one step per lockstep period: setpoints only change at its boundaries anyway
+            ap_hz = self.physics_hz / self._period_steps
         elif vp.motors is not None:
             ap_hz = float((vp.rate_loop.rate_hz if vp.rate_loop is not None else 400.0))
         else:
             ap_hz = self.physics_hz
-        self.autopilot_hz = min(ap_hz, self.physics_hz)
-        self._ratio = self.autopilot_hz / self.physics_hz
+        # uniform ticks of whole physics steps, at least as often as ap_hz (400 Hz on 1 kHz physics: 2 steps):
+        # a personality's controllers see a constant step
+        self._tick_steps = max(1, int(math.floor(self.physics_hz / min(ap_hz, self.physics_hz) + 1e-9)))
+        self.autopilot_hz = self.physics_hz / self._tick_steps
         self._k = 0
-        self._period_steps = max(1, int(round(cfg.lockstep_period_s * self.physics_hz)))
         if abs(self._period_steps / self.physics_hz - cfg.lockstep_period_s) > 1e-9 and cfg.lockstep:
             log.warning("lockstep period %.6f s is not a whole number of %.0f Hz physics steps: using %.6f s",
                         cfg.lockstep_period_s, self.physics_hz, self._period_steps / self.physics_hz)
@@ -381,9 +400,8 @@ class MockServer:
         if not specs:
             raise ValueError("no links")
         self.links = [_Link(i, s, self.sysid, self.compid) for i, s in enumerate(specs)]
-        defaults = self._default_intervals()
         for ln in self.links:
-            ln.intervals = dict(defaults)
+            ln.intervals = self._default_intervals(ln.spec.mode)
             ln.next_due = {m: 0.0 for m in ln.intervals}
             ln.up, ln.down = cfg.link_faults.channels(cfg.seed, ln.index)
         if cfg.lockstep and not 0 <= cfg.lockstep_link < len(self.links):
@@ -458,19 +476,25 @@ class MockServer:
     # ---------------------------------------------------------------------------------------------
     # time base and simulation core (no I/O except through _send)
     # ---------------------------------------------------------------------------------------------
-    def _default_intervals(self) -> dict[int, float]:
+    def _default_streams(self, mode: str) -> dict:
+        """The personality's default rates for a link of this PX4 mavlink mode (if it distinguishes them)."""
+        fn = self.autopilot.default_streams
+        try:
+            takes_mode = len(inspect.signature(fn).parameters) >= 1
+        except (TypeError, ValueError):
+            takes_mode = False
+        return dict(fn(mode) if takes_mode else fn())
+
+    def _default_intervals(self, mode: str) -> dict[int, float]:
         out = {}
-        for mid, hz in dict(self.autopilot.default_streams()).items():
+        for mid, hz in self._default_streams(mode).items():
             if hz and hz > 0 and int(mid) != HEARTBEAT_ID:
                 out[int(mid)] = 1.0 / float(hz)
         return out
 
     def _next_boundary(self, k: int) -> int:
-        if self._ratio >= 1.0:
-            b = k + 1
-        else:
-            j = math.floor(k * self._ratio + 1e-9) + 1
-            b = max(k + 1, math.ceil(j / self._ratio - 1e-9))
+        n = self._tick_steps
+        b = (k // n + 1) * n
         if self.config.lockstep:
             p = self._period_steps
             b = min(b, (k // p + 1) * p)
@@ -492,7 +516,12 @@ class MockServer:
             except Exception as e:  # a bad fault must not kill the simulation
                 msg = f"fault {ev!r} failed: {e}"
             log.info("t=%.3f s fault: %s", now, msg)
-        self._apply_outcome(self.autopilot.step(now), now)
+        try:
+            out = self.autopilot.step(now)
+        except Exception as e:  # a personality bug must not stop the vehicle's heartbeat
+            out = None
+            self._reject(None, "autopilot step error", repr(e), level=logging.ERROR, exc_info=True)
+        self._apply_outcome(out, now)
         b = self._next_boundary(k)
         self.vehicle.advance((b - k) / hz)
         self._k = b
@@ -563,9 +592,9 @@ class MockServer:
         for ln in self.links:
             if ln.peer is None:
                 continue
-            if now >= ln.next_hb - 1e-9:
+            if now >= ln.next_hb - 1e-6:
                 if hb is None:
-                    hb = self.autopilot.heartbeat(now)
+                    hb = self._heartbeat(now)
                 self._send(ln, hb, now)
                 ln.last_hb_wall = time.monotonic()
                 ln.next_hb += 1.0
@@ -573,11 +602,16 @@ class MockServer:
                     ln.next_hb = now + 1.0
             drop = None
             for mid, due in ln.next_due.items():
-                if now < due - 1e-9:
+                if now < due - 1e-6:
                     continue
                 msg = cache.get(mid)
                 if msg is None:
-                    msg = self.autopilot.telemetry(mid, now)
+                    try:
+                        msg = self.autopilot.telemetry(mid, now)
+                    except Exception as e:
+                        msg = None
+                        self._reject(None, f"autopilot telemetry error: {mid}", repr(e), level=logging.ERROR,
+                                     exc_info=True)
                     if msg is None:
                         drop = (drop or []) + [mid]
                         continue
@@ -590,6 +624,15 @@ class MockServer:
                     del ln.next_due[mid]
                     ln.intervals.pop(mid, None)
                     log.debug("link %s: the autopilot cannot build message %d: stream dropped", ln.spec.name, mid)
+
+    def _heartbeat(self, now: float):
+        try:
+            return self.autopilot.heartbeat(now)
+        except Exception as e:  # keep heartbeating whatever the personality does
+            self._reject(None, "autopilot heartbeat error", repr(e), level=logging.ERROR, exc_info=True)
+            return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+                                                     mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0,
+                                                     mavlink.MAV_STATE_CRITICAL, 3)
 
     def _send(self, ln: _Link, msg, now: float, faults: bool = True) -> None:
         """Pack msg for link ln and queue it; ``_flush_out`` sends each link's queue as one datagram (as PX4
@@ -693,7 +736,7 @@ class MockServer:
             log.debug("link %s: stream %d stopped", ln.spec.name, mid)
             return
         if interval_us == 0:
-            hz = dict(self.autopilot.default_streams()).get(mid, 0)
+            hz = self._default_streams(ln.spec.mode).get(mid, 0)
             if not hz or hz <= 0:
                 ln.intervals.pop(mid, None)
                 ln.next_due.pop(mid, None)
@@ -784,8 +827,10 @@ class MockServer:
         self.rejection_log.append((self.now, name, category, detail))
         if key not in self._rejection_keys_logged:
             self._rejection_keys_logged.add(key)
-            log.log(level, "t=%.3f s link %s: rejected (%s): %s  [further ones counted, summary every %gs]",
-                    self.now, name, category, detail, self.config.status_interval_s, exc_info=exc_info)
+            every = self.config.status_interval_s
+            log.log(level, "t=%.3f s link %s: rejected (%s): %s  [further ones are counted%s]", self.now, name,
+                    category, detail, f", summary every {every:g} s" if every and every > 0 else "",
+                    exc_info=exc_info)
         else:
             log.debug("t=%.3f s link %s: rejected (%s): %s", self.now, name, category, detail)
 
@@ -964,7 +1009,7 @@ class MockServer:
             for ln in self.links:
                 if ln.peer is not None and wall - ln.last_hb_wall > 1.0:
                     if hb is None:
-                        hb = self.autopilot.heartbeat(self.now)
+                        hb = self._heartbeat(self.now)
                     self._send(ln, hb, self.now, faults=False)
                     ln.last_hb_wall = wall
 

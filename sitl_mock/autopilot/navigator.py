@@ -219,6 +219,11 @@ class Navigator:
         self._landing = True
         self._contact_t = None
 
+    def set_land_speed(self, speed: float) -> None:
+        """Change the descent speed of a land() in progress."""
+        if self._landing:
+            self._v_cmd[2] = float(speed)
+
     def set_velocity(self, state: VehicleState, v_ned, yaw=None, yaw_rate=None) -> None:
         """Velocity control (offboard / GUIDED velocity setpoints): the reference moves at v_ned."""
         if not self._started:
@@ -343,7 +348,8 @@ class VerticalController:
 # land detection
 # =================================================================================================
 class LandDetector:
-    """landed = ground contact, |vz| < vz_max and a low collective command, all held for trigger_s."""
+    """landed = ground contact, |vz| < vz_max and a low collective command, all held for trigger_s; cleared by
+    leaving the ground or by a take-off collective (PX4: not "maybe landed" once the thrust is up)."""
 
     def __init__(self, trigger_s: float = 1.0, vz_max: float = 0.5):
         self.trigger_s = trigger_s
@@ -355,8 +361,11 @@ class LandDetector:
         self.landed = bool(landed)
         self._since = None
 
-    def update(self, now: float, on_ground: bool, vz: float, thrust_cmd: float, low_thrust: float) -> bool:
-        if not on_ground:
+    def update(self, now: float, on_ground: bool, vz: float, thrust_cmd: float, low_thrust: float,
+               takeoff_thrust: float = float("inf")) -> bool:
+        """low_thrust: the collective below which the vehicle may be landed; takeoff_thrust: a command above
+        it on the ground is a take-off in progress (not landed)."""
+        if not on_ground or thrust_cmd > takeoff_thrust:
             self.landed = False
             self._since = None
             return False

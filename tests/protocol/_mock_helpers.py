@@ -118,3 +118,20 @@ def wait_for(pred, timeout: float, interval: float = 0.02):
             return v
         time.sleep(interval)
     return pred()
+
+
+def autopilot_factory():
+    """None (the server's make_autopilot('px4', ...)) once the PX4 personality exists, else the fake."""
+    try:
+        import sitl_mock.autopilot.px4  # noqa: F401
+        from sitl_mock.autopilot import make_autopilot  # noqa: F401
+    except ImportError:
+        return fake_factory
+    return None
+
+
+def state_vector(srv):
+    """The vehicle's true state [p, v, q, w] as one array (call through srv.call for a consistent read)."""
+    import numpy as np
+    s = srv.vehicle.true_state()
+    return np.concatenate([s.p, s.v, s.q, s.w])
