@@ -63,7 +63,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
-from urllib.parse import urlsplit
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -130,11 +129,6 @@ class LinkSpec:
         """``udpin://HOST:PORT``, ``udpout://HOST:PORT`` or ``udp://[BIND_HOST:]PORT@HOST:PORT``, optionally
         followed by ``?mode=onboard|normal`` (PX4's ``mavlink start -m``: which default streams the link gets;
         default onboard); ValueError with the reason otherwise."""
-        spec = cls._parse(url, name)
-        return spec
-
-    @classmethod
-    def _parse(cls, url: str, name: str | None) -> "LinkSpec":
         u = url.strip()
         mode = "onboard"
         if "?" in u:

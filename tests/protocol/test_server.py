@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from _mock_helpers import (
-    autopilot_factory, connect, fake_factory, free_udp_port, mavlink, mavutil, recv, wait_for,
+    autopilot_factory, connect, fake_factory, free_udp_port, mavlink, mavutil, recv,
 )
 from sitl_mock.link_faults import LinkFaults, LinkFaultSpec, VehicleFaults, WindChange
 from sitl_mock.plant import SensorNoise
