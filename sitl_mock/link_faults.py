@@ -244,12 +244,7 @@ def apply_event(event, vehicle, autopilot, seed: int, index: int) -> str:
         vehicle.set_motor_efficiency(eff)
         return f"motor {event.motor} efficiency -> {event.efficiency:.2f}"
     if isinstance(event, WindChange):
-        # the plant reads its Wind through .wind / ._ws at every advance(): swap in the new process
-        w = event.make_wind(seed, index)
-        w._attached = True
-        plant = vehicle.plant
-        plant.wind = w
-        plant._ws = w.state
+        vehicle.set_wind(event.make_wind(seed, index))
         return (f"wind -> mean {tuple(round(x, 2) for x in event.mean_m_s)} m/s, gust std "
                 f"{tuple(round(x, 2) for x in event.gust_std_m_s)} m/s, tau {event.gust_tau_s:g} s")
     if isinstance(event, BatterySag):

@@ -260,6 +260,29 @@ class SimVehicle:
         """Per-motor thrust efficiency in [0, 1] (1 = healthy, 0 = motor lost)."""
         self.plant.motor_efficiency = efficiency
 
+    def set_wind(self, wind) -> None:
+        """Replace the wind process (a fresh :class:`~sitl_mock.plant.Wind`, not shared with another plant)."""
+        wind._attached = True
+        self.plant.wind = wind
+        self.plant._ws = wind.state
+
+    def set_rate_loop(self, new: RateLoopParams) -> None:
+        """Install new PX4 rate-loop parameters in flight (gains, limits, filters, loop rate, THR_MDL_FAC);
+        integrator and filter states are kept, as when PX4 applies a parameter update."""
+        from sitl_mock.plant import PC_MDL
+        from sitl_mock.rate_control import pack_rate_constants
+
+        rc_obj = self.rate_controller
+        if rc_obj is None:
+            raise ValueError(f"{self.params.name}: the ideal plant has no rate loop")
+        packed = pack_rate_constants(new, rc_obj.inertia_kg_m2)
+        rc = rc_obj.rc
+        rc[:RC_RATE_HZ + 1] = packed[:RC_RATE_HZ + 1]  # gains, limits, torque scale, filter cut-offs, loop rate
+        rc[RC_RATIO] = new.rate_hz / self.params.physics_hz
+        rc_obj.params = new
+        self.rate_params = new
+        self.plant._pc[PC_MDL] = new.thr_mdl_fac
+
     @property
     def mass_kg(self) -> float:
         return self.plant.mass_kg

@@ -415,17 +415,7 @@ def apply_rate_loop(vehicle, table: ParamTable) -> None:
 
 def set_rate_loop(vehicle, new) -> None:
     """Install RateLoopParams ``new`` into a running SimVehicle (gains, rate, filters, believed curve)."""
-    from sitl_mock.plant import PC_MDL
-    from sitl_mock.rate_control import RC_RATE_HZ, RC_RATIO, pack_rate_constants
-
-    rc_obj = vehicle.rate_controller
-    packed = pack_rate_constants(new, rc_obj.inertia_kg_m2)
-    rc = rc_obj.rc
-    rc[:RC_RATE_HZ + 1] = packed[:RC_RATE_HZ + 1]  # gains, limits, torque scale, filter cut-offs, loop rate
-    rc[RC_RATIO] = new.rate_hz / vehicle.params.physics_hz
-    rc_obj.params = new
-    vehicle.rate_params = new
-    vehicle.plant._pc[PC_MDL] = new.thr_mdl_fac
+    vehicle.set_rate_loop(new)
 
 
 __all__ = ["ParamDef", "ParamTable", "px4_param_defs", "ardupilot_param_defs", "apply_rate_loop", "set_rate_loop",
