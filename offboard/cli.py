@@ -2,6 +2,8 @@
 
     offboard sim --config configs/paper_realistic.yaml [--controller asmc|smc|pid|backstepping|geometric]
                  [--disturbance none|paper] [--duration S] [--json] [--csv FILE]
+    offboard fly [--connect URL] [--personality px4|ardupilot] [--config SCENARIO] [--mission FILE]
+                 [--controller NAME] [--rate HZ] [--lockstep] [--json] ...
 """
 
 from __future__ import annotations
@@ -68,6 +70,44 @@ def cmd_sim(args) -> int:
     return 0 if res.metrics["ok"] else 1
 
 
+def cmd_fly(args) -> int:
+    from offboard.runtime.app import FlyOptions, fly, print_summary
+
+    # --mission wins; a --config flies its own mission; with neither, the first-flight mission
+    if args.mission is not None:
+        mission = args.mission
+    elif args.config is not None or args.scenario_mission:
+        mission = None
+    else:
+        mission = FlyOptions.mission
+    opts = FlyOptions(
+        config=args.config or FlyOptions.config,
+        mission=mission,
+        controller=args.controller, rate_hz=args.rate, lockstep=args.lockstep, connect=args.connect, backend=args.backend,
+        personality=args.personality, duration_s=args.duration, end=args.end, on_fault=args.on_fault,
+        run_dir=args.run_dir, plots=not args.no_plots, progress=not args.quiet,
+        set_guid_options=args.set_guid_options, guided_nogps=args.guided_nogps, return_home=not args.no_return,
+        spin_ms=args.spin_ms, rt_priority=args.rt_priority, predict_ms=args.predict_ms, stale_ms=args.stale_ms, fence_radius_m=args.fence_radius, ceiling_m=args.ceiling,
+        seed=args.seed)
+    out = sys.stderr if args.json else sys.stdout
+    res = fly(opts, out=out)
+    if args.json:
+        print(json.dumps(res.metrics, indent=None, sort_keys=True, default=str))
+    else:
+        print_summary(res.metrics)
+    return 0 if res.ok else (130 if res.metrics["fly"]["outcome"] == "aborted" else 1)
+
+
+def _positive(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {s!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {s!r}")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="offboard", description=__doc__.split("\n")[0] if __doc__ else None)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -79,6 +119,49 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     sp.add_argument("--csv", help="write the per-step log (state, reference, internals) to this CSV file")
     sp.set_defaults(func=cmd_sim)
+
+    fp = sub.add_parser("fly", help="fly a mission over MAVLink: the bundled mock (default) or --connect URL",
+                        description="Connect to the autopilot (or start the bundled mock), take control, fly the "
+                                    "mission with the controller, hand back and land. Ctrl-C hands back.")
+    fp.add_argument("--connect", metavar="URL", help="the vehicle: udpin://0.0.0.0:14540 (PX4 SITL), "
+                    "udpout://HOST:PORT, tcp://HOST:5760 (ArduPilot SITL), serial:///dev/ttyAMA0:921600; "
+                    "default: start the bundled mock on loopback")
+    fp.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
+                    help="MAVLink library (mavsdk: PX4, real time, no tlog)")
+    fp.add_argument("--personality", choices=("px4", "ardupilot"), default="px4",
+                    help="the bundled mock's autopilot (without --connect)")
+    fp.add_argument("--config", help="scenario YAML: vehicle (for the mock), controller, thrust model, mission "
+                    "(default configs/paper_realistic.yaml with the first-flight mission)")
+    fp.add_argument("--mission", help="mission YAML (default configs/missions/first_flight.yaml, or the "
+                    "scenario's own mission when --config is given)")
+    fp.add_argument("--scenario-mission", action="store_true", help="fly the scenario's own mission")
+    fp.add_argument("--controller", choices=list(CONTROLLERS), help="override the scenario's controller")
+    fp.add_argument("--rate", type=_positive, help="control rate [Hz] (default: the scenario's, 250)")
+    fp.add_argument("--lockstep", action="store_true", help="lockstep with the mock: one step per state, on "
+                    "vehicle time (faster than real time)")
+    fp.add_argument("--duration", type=_positive, help="mission duration [s]")
+    fp.add_argument("--end", choices=("land", "hold"), default="land", help="hand back to LAND or LOITER/HOLD")
+    fp.add_argument("--on-fault", choices=("land", "hold"), default="land", help="hand-back after a fault or "
+                    "Ctrl-C")
+    fp.add_argument("--no-return", action="store_true", help="do not fly back above the take-off point")
+    fp.add_argument("--set-guid-options", action="store_true", help="ArduPilot: set GUID_OPTIONS bit 3 (thrust "
+                    "is thrust) if it is not set (implied with the bundled mock)")
+    fp.add_argument("--guided-nogps", action="store_true", help="ArduPilot: fly in GUIDED_NOGPS")
+    fp.add_argument("--stale-ms", type=_positive, default=200.0, help="state older than this is stale [ms]")
+    fp.add_argument("--fence-radius", type=_positive, default=60.0, help="geofence radius around home [m]")
+    fp.add_argument("--ceiling", type=_positive, default=40.0, help="max height above home [m]")
+    fp.add_argument("--spin-ms", type=float, default=0.0, help="busy-wait the last MS of each period (tighter "
+                    "period, costs CPU)")
+    fp.add_argument("--predict-ms", type=float, default=0.0, metavar="MS", help="latency compensation: control "
+                    "the state predicted MS ahead (the link's round trip: state down + setpoint up)")
+    fp.add_argument("--rt-priority", type=int, default=0, metavar="N", help="run the control loop SCHED_FIFO at "
+                    "priority N (Linux; needs CAP_SYS_NICE)")
+    fp.add_argument("--seed", type=int, default=0, help="the bundled mock's seed")
+    fp.add_argument("--run-dir", help="run folder (default runs/<timestamp>)")
+    fp.add_argument("--no-plots", action="store_true")
+    fp.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    fp.add_argument("-q", "--quiet", action="store_true", help="no live progress")
+    fp.set_defaults(func=cmd_fly)
     return ap
 
 

@@ -9,7 +9,8 @@ import numpy as np
 UNITS = {
     "t": "s", "p": "m", "v": "m/s", "q": "", "w": "rad/s", "p_ref": "m", "yaw_ref": "rad", "e": "m",
     "S": "m/s", "X": "rad/s", "q_err": "", "q_d": "", "m_hat": "kg", "I_hat": "kg m^2", "thrust_n": "N",
-    "rates_cmd": "rad/s", "torque_nm": "N m", "flags": "",
+    "rates_cmd": "rad/s", "torque_nm": "N m", "flags": "", "F": "N", "t_plan": "s", "segment": "", "plan": "",
+    "u_thrust": "", "state_age": "s", "latency": "s",
 }
 COMPONENTS = {3: ("x", "y", "z"), 4: ("x", "y", "z", "w")}
 FLAG_NAMES = ("thrust_sat", "tilt_sat", "rate_sat", "torque_sat")
@@ -32,7 +33,7 @@ def column_names(log: dict) -> list[str]:
 
 def write_log_csv(path, log: dict) -> None:
     n = len(log["t"])
-    blocks = [a.reshape(n, -1) for a in log.values()]
+    blocks = [a.reshape(n, -1) if n else a.reshape(0, a.shape[1] if a.ndim > 1 else 1) for a in log.values()]
     data = np.hstack(blocks) if blocks else np.zeros((0, 0))
     with open(path, "w", newline="") as f:
         w = csv.writer(f)

@@ -434,7 +434,7 @@ def timesync_reply(msg, now: float, source: Source) -> Outcome:
     """Answer a TIMESYNC request (tc1 == 0) with tc1 = our time since boot [ns] and ts1 echoed; replies to
     our own requests (tc1 != 0) are ignored."""
     if int(msg.tc1) != 0:
-        return Outcome(rejected="TIMESYNC with tc1 != 0 (a reply) ignored")
+        return Outcome()  # a reply to our own request: PX4 uses it for its offset estimate, the mock needs none
     reply = mav.MAVLink_timesync_message(int(now * 1e9), int(msg.ts1))
     # the current spec's target_system/target_component extensions, where the dialect has them
     if "target_system" in getattr(reply, "fieldnames", ()):

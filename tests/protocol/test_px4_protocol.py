@@ -25,8 +25,8 @@ def test_timesync_reply_format():
     assert r.msg.get_type() == "TIMESYNC"
     assert r.msg.tc1 == int(sim.t * 1e9) and r.msg.tc1 > 1_000_000_000  # ns since boot
     assert r.msg.ts1 == 987654321
-    out = sim.send(mav.MAVLink_timesync_message(5, 987654321), COMPANION)  # a reply to us: ignored
-    assert not out.replies and out.rejected
+    out = sim.send(mav.MAVLink_timesync_message(5, 987654321), COMPANION)  # a reply to our request
+    assert not out.replies and out.rejected is None  # not answered, and not counted as bad input
 
 
 # -- message intervals ------------------------------------------------------------------------------------

@@ -1,0 +1,390 @@
+"""The vehicle as the runtime sees it over MAVLink (the pymavlink backend).
+
+:class:`MavlinkVehicle` wraps one :class:`~offboard.link.transport.MavlinkConnection`.  Its receive callback
+only *stores* what arrives -- the newest state (through a :class:`~offboard.link.convert.StateAssembler`), the
+autopilot's HEARTBEAT (mode, armed), COMMAND_ACKs, PARAM_VALUEs, EXTENDED_SYS_STATE, STATUSTEXT -- and wakes
+whoever waits; it never blocks and never runs control code.  Sending is non-blocking too (one datagram).
+
+As an onboard computer it sends HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, compid 191) at 1 Hz, answers the
+autopilot's TIMESYNC requests and measures the link's round trip with its own (see :meth:`run_services`).
+
+State batches: messages of one datagram are handed to us one by one; when a datagram has produced a new
+state, ``on_state_batch()`` is called once, after the whole datagram (``loop.call_soon``).  In lockstep the
+control loop runs exactly one step per batch.
+
+The same interface (``state``, ``state_rx``, ``mode``, ``armed``, ``command``, ``set_mode``, ``send_setpoint``,
+...) is what an alternative backend (MAVSDK) implements.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from offboard.control.thrust_model import ThrustModel
+from offboard.link.convert import StateAssembler, attitude_target
+from offboard.link.profiles import (
+    MAV_AUTOPILOT_INVALID, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_SET_MESSAGE_INTERVAL,
+    MAV_MODE_FLAG_SAFETY_ARMED, AutopilotProfile, profile_for_autopilot,
+)
+from offboard.link.transport import MavlinkConnection
+
+log = logging.getLogger("offboard.vehicle")
+
+MAV_TYPE_ONBOARD_CONTROLLER = 18
+MAV_TYPE_GCS = 6
+MAV_STATE_ACTIVE = 4
+MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
+                    5: "IN_PROGRESS", 6: "CANCELLED"}
+MAV_LANDED_STATE_ON_GROUND = 1
+SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
+            7: "DEBUG"}
+
+
+class LinkTimeout(Exception):
+    """Nothing (or not the expected answer) came back in time."""
+
+
+@dataclass
+class Heartbeat:
+    sysid: int
+    compid: int
+    autopilot: int
+    mav_type: int
+    base_mode: int
+    custom_mode: int
+    system_status: int
+    t_rx: float
+
+
+@dataclass
+class StatusText:
+    t_rx: float
+    severity: int
+    text: str
+
+    def __str__(self) -> str:
+        return f"{SEVERITY.get(self.severity, self.severity)}: {self.text}"
+
+
+@dataclass
+class TimesyncStats:
+    requests: int = 0
+    replies: int = 0
+    answered: int = 0  # requests from the autopilot we answered
+    rtt_s: list = field(default_factory=list)
+    offset_s: float | None = None  # vehicle time - our clock (filtered)
+
+
+class MavlinkVehicle:
+    """One autopilot over MAVLink (see the module docstring).
+
+    url: the link (``udpin://``, ``udpout://``, ``tcp://``, ``serial://``); clock: our clock (monotonic);
+    tlog: a writer with ``write(frame, t_unix)`` for every frame both ways; profile: force the autopilot
+    profile instead of detecting it from the HEARTBEAT; on_statustext(StatusText): shown to the user.
+    """
+
+    backend = "pymavlink"
+
+    def __init__(self, url: str, *, clock=time.monotonic, tlog=None, profile: AutopilotProfile | None = None,
+                 sysid: int = 1, compid: int = 191, on_statustext=None, on_state_batch=None):
+        self.url = url
+        self.clock = clock
+        self.conn = MavlinkConnection(url, self._on_message, sysid=sysid, compid=compid, clock=clock, tlog=tlog)
+        self.profile = profile
+        self.assembler = StateAssembler()
+        self.target_system: int | None = None
+        self.target_component: int = 1
+        self.heartbeat: Heartbeat | None = None
+        self.heartbeats = 0
+        self.landed_state: int | None = None
+        self.home: tuple | None = None  # HOME_POSITION x, y, z (local NED) [m]
+        self.statustexts: list[StatusText] = []
+        self.on_statustext = on_statustext
+        self.on_state_batch = on_state_batch
+        self.timesync = TimesyncStats()
+        self.states = 0
+        self._acks: dict[int, asyncio.Future] = {}
+        self._params: dict[str, asyncio.Future] = {}
+        self._changed: asyncio.Event | None = None
+        self._batch_pending = False
+        self._batch_new_state = False
+        self._batch_any_state = False
+        #: until the streams are configured, a lockstep simulator waits for an answer to every state-bearing
+        #: datagram, complete state or not (the sequence clears this once one state source streams)
+        self.answer_any_state = True
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._t0 = clock()
+        self._ts_pending: dict[int, float] = {}
+
+    # -- life cycle ---------------------------------------------------------------------------------------
+    async def open(self) -> "MavlinkVehicle":
+        self._loop = asyncio.get_running_loop()
+        self._changed = asyncio.Event()
+        await self.conn.open()
+        return self
+
+    async def close(self) -> None:
+        await self.conn.close()
+
+    @property
+    def stats(self):
+        return self.conn.stats
+
+    # -- receiving: store, never block --------------------------------------------------------------------
+    def _on_message(self, msg, t_rx: float) -> None:
+        kind = msg.get_type()
+        src_sys, src_comp = msg.get_srcSystem(), msg.get_srcComponent()
+        if kind == "HEARTBEAT":
+            if msg.autopilot == MAV_AUTOPILOT_INVALID or msg.type in (MAV_TYPE_GCS, MAV_TYPE_ONBOARD_CONTROLLER):
+                return  # a GCS or another companion: not the autopilot
+            if self.target_system is None:
+                self.target_system, self.target_component = src_sys, src_comp
+                if self.profile is None:
+                    self.profile = profile_for_autopilot(msg.autopilot)
+                log.info("autopilot found: system %d component %d, autopilot %d (%s)", src_sys, src_comp,
+                         msg.autopilot, self.profile.name if self.profile else "unknown")
+            if src_sys != self.target_system or src_comp != self.target_component:
+                return
+            self.heartbeat = Heartbeat(src_sys, src_comp, msg.autopilot, msg.type, msg.base_mode, msg.custom_mode,
+                                       msg.system_status, t_rx)
+            self.heartbeats += 1
+        elif self.target_system is not None and src_sys != self.target_system:
+            return  # another system on the link
+        elif kind in ("ODOMETRY", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ATTITUDE"):
+            self._batch_any_state = True
+            if not self._batch_pending:
+                self._batch_pending = True
+                self._loop.call_soon(self._batch_done)
+            if kind == "ATTITUDE":
+                return
+            if self.profile is not None and msg.get_msgId() not in self.profile.state_streams:
+                return  # one source only: never a pose from one message and an attitude from another
+            if self.assembler.handle(msg, t_rx) is not None:
+                self.states += 1
+                self._batch_new_state = True
+            return  # the loop is woken by the batch, the sequence by the clock
+        elif kind == "COMMAND_ACK":
+            fut = self._acks.get(int(msg.command))
+            if fut is not None and not fut.done():
+                if int(msg.result) == 5:  # IN_PROGRESS: wait for the final one
+                    return
+                fut.set_result(int(msg.result))
+        elif kind == "PARAM_VALUE":
+            name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else \
+                msg.param_id.decode(errors="replace").rstrip("\x00")
+            fut = self._params.get(name)
+            if fut is not None and not fut.done():
+                fut.set_result(float(msg.param_value))
+        elif kind == "EXTENDED_SYS_STATE":
+            self.landed_state = int(msg.landed_state)
+        elif kind == "HOME_POSITION":
+            if all(map(math.isfinite, (msg.x, msg.y, msg.z))):
+                self.home = (float(msg.x), float(msg.y), float(msg.z))
+        elif kind == "STATUSTEXT":
+            text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+            st = StatusText(t_rx, int(msg.severity), text.rstrip("\x00"))
+            self.statustexts.append(st)
+            if self.on_statustext is not None:
+                self.on_statustext(st)
+        elif kind == "TIMESYNC":
+            self._on_timesync(msg, t_rx)
+        self._changed.set()
+
+    def _batch_done(self) -> None:
+        self._batch_pending = False
+        new, anything = self._batch_new_state, self._batch_any_state
+        self._batch_new_state = self._batch_any_state = False
+        if (new or (anything and self.answer_any_state)) and self.on_state_batch is not None:
+            self.on_state_batch()
+        self._changed.set()
+
+    def _on_timesync(self, msg, t_rx: float) -> None:
+        if int(msg.tc1) == 0:  # a request: answer with our time [ns], ts1 echoed
+            reply = mavlink2.MAVLink_timesync_message(int((self.clock() - self._t0) * 1e9), int(msg.ts1))
+            self.conn.send(reply)
+            self.timesync.answered += 1
+            return
+        sent = self._ts_pending.pop(int(msg.ts1), None)
+        if sent is None:
+            return
+        rtt = t_rx - sent
+        ts = self.timesync
+        ts.replies += 1
+        ts.rtt_s.append(rtt)
+        if len(ts.rtt_s) > 1000:
+            del ts.rtt_s[:500]
+        offset = msg.tc1 * 1e-9 - (sent + 0.5 * rtt)
+        ts.offset_s = offset if ts.offset_s is None else ts.offset_s + 0.2 * (offset - ts.offset_s)
+
+    # -- the autopilot's view ------------------------------------------------------------------------------
+    @property
+    def found(self) -> bool:
+        return self.heartbeat is not None
+
+    @property
+    def mode(self) -> str | None:
+        hb = self.heartbeat
+        if hb is None or self.profile is None:
+            return None
+        return self.profile.mode_name(hb.custom_mode, hb.base_mode)
+
+    @property
+    def armed(self) -> bool:
+        hb = self.heartbeat
+        return bool(hb is not None and hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def state(self):
+        return self.assembler.latest
+
+    @property
+    def state_rx(self) -> float:
+        return self.assembler.latest_rx
+
+    @property
+    def on_ground(self) -> bool | None:
+        if self.landed_state is None:
+            return None
+        return self.landed_state == MAV_LANDED_STATE_ON_GROUND
+
+    async def changed(self, timeout: float) -> None:
+        """Return when anything was received (or after `timeout` wall seconds)."""
+        ev = self._changed
+        ev.clear()
+        try:
+            await asyncio.wait_for(ev.wait(), timeout)
+        except asyncio.TimeoutError:
+            pass
+
+    # -- sending -------------------------------------------------------------------------------------------
+    def time_boot_ms(self) -> int:
+        return int((self.clock() - self._t0) * 1000)
+
+    def send_setpoint(self, rates, thrust_n: float, thrust_model: ThrustModel) -> bool:
+        """SET_ATTITUDE_TARGET body rates [rad/s] + thrust [N] (normalized by `thrust_model`)."""
+        msg = attitude_target(rates, thrust_n, thrust_model, time_boot_ms=self.time_boot_ms(),
+                              target_system=self.target_system or 0, target_component=self.target_component)
+        return self.conn.send(msg)
+
+    def send_heartbeat(self) -> None:
+        self.conn.send(mavlink2.MAVLink_heartbeat_message(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,
+                                                          MAV_STATE_ACTIVE, 3))
+
+    def send_timesync_request(self) -> None:
+        ts1 = int((self.clock() - self._t0) * 1e9) or 1
+        self._ts_pending[ts1] = self.clock()
+        if len(self._ts_pending) > 20:
+            self._ts_pending.pop(next(iter(self._ts_pending)))
+        self.timesync.requests += 1
+        self.conn.send(mavlink2.MAVLink_timesync_message(0, ts1))
+
+    async def run_services(self, stop: asyncio.Event, *, heartbeat_hz: float = 1.0, timesync_hz: float = 1.0):
+        """HEARTBEAT (and a TIMESYNC request) at 1 Hz of wall time until `stop` is set."""
+        period = 1.0 / heartbeat_hz
+        n = 0
+        while not stop.is_set():
+            self.send_heartbeat()
+            if timesync_hz > 0 and n % max(1, round(heartbeat_hz / timesync_hz)) == 0 and self.found:
+                self.send_timesync_request()
+            n += 1
+            try:
+                await asyncio.wait_for(stop.wait(), period)
+            except asyncio.TimeoutError:
+                pass
+
+    def _command_msg(self, command: int, params, confirmation: int = 0):
+        p = [float(x) for x in params] + [0.0] * (7 - len(params))
+        return mavlink2.MAVLink_command_long_message(self.target_system or 0, self.target_component, command,
+                                                     confirmation, *p[:7])
+
+    async def command(self, command: int, *params, timeout: float = 1.0, resends: int = 2) -> int:
+        """COMMAND_LONG and its COMMAND_ACK result (MAV_RESULT); resent (confirmation + 1) when no ACK comes
+        within `timeout` wall seconds; LinkTimeout after 1 + resends tries."""
+        if self.target_system is None:
+            raise LinkTimeout("no autopilot found yet")
+        for attempt in range(resends + 1):
+            fut = self._loop.create_future()
+            self._acks[command] = fut
+            self.conn.send(self._command_msg(command, params, attempt))
+            try:
+                return await asyncio.wait_for(fut, timeout)
+            except asyncio.TimeoutError:
+                continue
+            finally:
+                if self._acks.get(command) is fut:
+                    del self._acks[command]
+        raise LinkTimeout(f"no COMMAND_ACK for command {command} after {resends + 1} tries")
+
+    def send_command_nowait(self, command: int, *params) -> None:
+        """Fire-and-forget COMMAND_LONG (used for a last-ditch hand-back)."""
+        if self.target_system is not None:
+            self.conn.send(self._command_msg(command, params))
+
+    async def set_mode(self, mode: str, **kw) -> int:
+        p1, p2, p3 = self.profile.set_mode_params(mode)
+        return await self.command(MAV_CMD_DO_SET_MODE, p1, p2, p3, **kw)
+
+    def set_mode_nowait(self, mode: str) -> None:
+        p1, p2, p3 = self.profile.set_mode_params(mode)
+        self.send_command_nowait(MAV_CMD_DO_SET_MODE, p1, p2, p3)
+
+    async def arm(self, arm: bool = True, *, force: bool = False, **kw) -> int:
+        return await self.command(MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0, 21196.0 if force else 0.0,
+                                  **kw)
+
+    async def set_message_interval(self, msg_id: int, rate_hz: float, **kw) -> int:
+        """rate_hz > 0: that rate; 0: the autopilot's default; < 0: stop the stream."""
+        interval = -1.0 if rate_hz < 0 else (0.0 if rate_hz == 0 else 1e6 / rate_hz)
+        return await self.command(MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), interval, **kw)
+
+    async def get_param(self, name: str, *, timeout: float = 1.0, resends: int = 2) -> float:
+        for _ in range(resends + 1):
+            fut = self._loop.create_future()
+            self._params[name] = fut
+            self.conn.send(mavlink2.MAVLink_param_request_read_message(
+                self.target_system or 0, self.target_component, name.encode(), -1))
+            try:
+                return await asyncio.wait_for(fut, timeout)
+            except asyncio.TimeoutError:
+                continue
+            finally:
+                if self._params.get(name) is fut:
+                    del self._params[name]
+        raise LinkTimeout(f"parameter {name}: no PARAM_VALUE after {resends + 1} requests")
+
+    async def set_param(self, name: str, value: float, *, param_type: int = mavlink2.MAV_PARAM_TYPE_INT32,
+                        timeout: float = 1.0, resends: int = 2) -> float:
+        """PARAM_SET and the PARAM_VALUE echo (the value the autopilot now holds)."""
+        for _ in range(resends + 1):
+            fut = self._loop.create_future()
+            self._params[name] = fut
+            self.conn.send(mavlink2.MAVLink_param_set_message(
+                self.target_system or 0, self.target_component, name.encode(), float(value), param_type))
+            try:
+                return await asyncio.wait_for(fut, timeout)
+            except asyncio.TimeoutError:
+                continue
+            finally:
+                if self._params.get(name) is fut:
+                    del self._params[name]
+        raise LinkTimeout(f"parameter {name}: no PARAM_VALUE after setting it {resends + 1} times")
+
+    def result_name(self, result: int) -> str:
+        return MAV_RESULT_NAMES.get(int(result), str(result))
+
+
+def rtt_summary(ts: TimesyncStats) -> dict:
+    r = sorted(ts.rtt_s)
+    if not r:
+        return {"requests": ts.requests, "replies": 0, "answered": ts.answered}
+    return {"requests": ts.requests, "replies": ts.replies, "answered": ts.answered,
+            "rtt_ms_p50": 1e3 * r[len(r) // 2], "rtt_ms_max": 1e3 * r[-1]}
+
+
+__all__ = ["MavlinkVehicle", "Heartbeat", "StatusText", "LinkTimeout", "rtt_summary", "MAV_RESULT_NAMES"]

@@ -1,0 +1,575 @@
+"""``offboard fly``: the companion-computer app -- connect, take control, fly the mission, hand back.
+
+One function, :func:`fly`, wires the pieces and writes the run folder::
+
+    vehicle backend (offboard/link/vehicle.py)  <- UDP/TCP/serial ->  autopilot (or the bundled mock)
+      ControlLoop (runtime/loop.py)      owns the controller, 250 Hz or lockstep, safety clamps
+      FlightSequence (runtime/sequence.py)  connect -> ... -> hand back
+      progress on the terminal, SIGINT/SIGTERM -> controlled hand-back
+
+Run folder (``runs/<timestamp>/`` unless given): ``flight.tlog`` (every frame both ways, readable by
+``mavlogdump.py``), ``controller.csv`` (every control step: state, reference, e, S, X, q~, F, m_hat, I_hat,
+thrust, Q_d, commanded rates, normalized thrust, state age, latency), ``metrics.json`` (the same metrics as
+``offboard sim --json`` over the mission segment, plus the flight's outcome, loop timing and link counters),
+``events.log`` and the plots (``*.png``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+from offboard.config import ConfigError, Section, load_yaml
+from offboard.control.base import (REC_F, REC_IHAT, REC_MHAT, REC_QD, REC_QERR, REC_RATES, REC_S,
+                                   REC_THRUST, REC_THRUST_SAT, REC_TORQUE_SAT, REC_X)
+from offboard.control.registry import make_controller
+from offboard.link.profiles import PROFILES
+from offboard.link.vehicle import MavlinkVehicle, rtt_summary
+from offboard.metrics import tracking_metrics
+from offboard.runtime import loop as L
+from offboard.runtime.loop import ControlLoop
+from offboard.runtime.plan import build_plan
+from offboard.runtime.safety import SafetyLimits
+from offboard.runtime.sequence import FlightSequence, SequenceOptions
+from offboard.scenario import load_scenario
+from offboard.state import Reference
+from offboard.trajectory import Trajectory, join_section, make_trajectory
+
+log = logging.getLogger("offboard.fly")
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_CONFIG = "configs/paper_realistic.yaml"
+DEFAULT_MISSION = "configs/missions/first_flight.yaml"
+
+
+@dataclass
+class FlyOptions:
+    """Everything ``offboard fly`` takes (see ``offboard fly --help``)."""
+
+    config: str = DEFAULT_CONFIG
+    mission: str | None = DEFAULT_MISSION  # None: the scenario's own mission
+    controller: str | None = None
+    rate_hz: float | None = None
+    lockstep: bool = False
+    connect: str | None = None
+    backend: str = "pymavlink"  # or "mavsdk" (PX4, real time)
+    personality: str = "px4"
+    duration_s: float | None = None
+    end: str = "land"
+    on_fault: str = "land"
+    run_dir: str | None = None
+    plots: bool = True
+    progress: bool = True
+    set_guid_options: bool = False
+    guided_nogps: bool = False
+    return_home: bool = True
+    spin_ms: float = 0.0
+    predict_ms: float = 0.0  # latency compensation: control the state predicted this far ahead
+    rt_priority: int = 0  # > 0: run the event loop thread SCHED_FIFO at this priority (Linux, needs the right)
+    stale_ms: float = 200.0
+    fence_radius_m: float = 60.0
+    ceiling_m: float = 40.0
+    seed: int = 0
+    mock_airborne: bool = False  # bundled mock: start in the air at the scenario's initial state
+    mock_kw: dict = field(default_factory=dict)  # bundled mock: more ServerConfig fields (faults, params)
+    mock_in_thread: bool | None = None  # None: thread in lockstep, subprocess in real time
+
+
+# =================================================================================================
+# scenario and mission
+# =================================================================================================
+class Offset(Trajectory):
+    """A trajectory shifted by a constant NED offset (a mission written relative to home)."""
+
+    def __init__(self, traj: Trajectory, offset):
+        self.traj = traj
+        self.offset = np.asarray(offset, dtype=float)
+        self.duration = traj.duration
+
+    def sample(self, t: float) -> Reference:
+        r = self.traj.sample(t)
+        d = r.d.copy()
+        d[0] = d[0] + self.offset
+        return Reference.from_array(d, r.yaw, r.yaw_rate, r.yaw_acc)
+
+    def _eval(self, t):
+        return self.sample(t)
+
+
+@dataclass
+class Mission:
+    name: str
+    source: str
+    section: Section  # the trajectory section
+    frame: str  # "local" or "home"
+    duration_s: float
+    start: np.ndarray | None  # where the mission begins (local frame), None: the trajectory's start
+
+    def trajectory(self, home) -> Trajectory:
+        tr = make_trajectory(self.section)
+        return Offset(tr, home) if self.frame == "home" else tr
+
+    def join(self, traj: Trajectory):
+        spec = join_section(self.section)
+        if spec is None and float(np.linalg.norm(traj.sample(0.0).v)) > 0.05:
+            spec = "auto"  # never a step in the reference velocity
+        return spec
+
+
+def load_mission(path: str | None, sc, duration_s: float | None) -> Mission:
+    """The scenario's own mission (path None) or a mission file: ``{name, description, frame: local|home,
+    duration_s, trajectory: {...}}`` (or a scenario file, whose mission is taken)."""
+    if path is None:
+        tsec = sc.mission.section("trajectory")
+        make_trajectory(tsec)
+        start = np.asarray(sc.initial.p, dtype=float) if join_section(tsec) is not None else None
+        return Mission(sc.name, sc.source, tsec, "local", duration_s or sc.duration_s, start)
+    p = _resolve(path)
+    top = load_yaml(p)
+    if top.has("vehicle"):  # a scenario: its mission
+        other = load_scenario(p)
+        return load_mission(None, other, duration_s)
+    top.check_keys({"name", "description", "frame", "duration_s", "trajectory"})
+    tsec = top.section("trajectory")
+    tr = make_trajectory(tsec)
+    join_section(tsec)
+    frame = top.string("frame", "local", choices=("local", "home"))
+    if duration_s is None:
+        duration_s = top.positive("duration_s") if top.has("duration_s") else (
+            tr.duration if math.isfinite(tr.duration) else sc.duration_s)
+    return Mission(top.string("name", p.stem), str(p), tsec, frame, float(duration_s), None)
+
+
+def _resolve(path: str) -> Path:
+    p = Path(path)
+    if p.is_file() or p.is_absolute():
+        return p
+    q = REPO_ROOT / p
+    return q if q.is_file() else p
+
+
+def load_fly_scenario(opts: FlyOptions):
+    if opts.backend not in ("pymavlink", "mavsdk"):
+        raise ConfigError(f"--backend must be pymavlink or mavsdk, got {opts.backend!r}")
+    if opts.backend == "mavsdk" and (opts.lockstep or (opts.connect is None and opts.personality != "px4")):
+        raise ConfigError("the MAVSDK backend flies PX4 in real time only (no --lockstep, no ArduPilot)")
+    sc = load_scenario(_resolve(opts.config))
+    if opts.controller is not None:
+        sc = sc.with_overrides(controller=opts.controller)
+    if opts.rate_hz is not None:
+        if not 10.0 <= opts.rate_hz <= 2000.0:
+            raise ConfigError(f"--rate must be in 10..2000 Hz, got {opts.rate_hz:g}")
+        sc = replace(sc, setup=replace(sc.setup, rate_hz=float(opts.rate_hz)))
+    if sc.setup.output != "rates":
+        raise ConfigError(f"{sc.source}: controller.output is {sc.setup.output!r}: over MAVLink the controller must "
+                          "output body rates (output: rates)")
+    if sc.thrust_model is None:
+        raise ConfigError(f"{sc.source}: thrust_model: missing (needed to send normalized thrust)")
+    return sc
+
+
+# =================================================================================================
+# the flight
+# =================================================================================================
+@dataclass
+class FlightResult:
+    metrics: dict
+    run_dir: Path
+    log: dict
+    sequence: FlightSequence
+    loop: ControlLoop
+    mock: object = None
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.metrics.get("ok"))
+
+
+class Progress:
+    """One status line on the terminal: phase, time, tracking error, m_hat."""
+
+    def __init__(self, stream, enabled: bool):
+        self.stream = stream
+        self.enabled = enabled
+        self.tty = enabled and hasattr(stream, "isatty") and stream.isatty()
+        self._last_line = 0.0
+        self._open = False
+
+    def message(self, text: str) -> None:
+        if not self.enabled:
+            return
+        self._clear()
+        print(f"  {text}", file=self.stream, flush=True)
+
+    def status(self, text: str) -> None:
+        if not self.enabled:
+            return
+        if self.tty:
+            self.stream.write("\r\x1b[2K  " + text)
+            self.stream.flush()
+            self._open = True
+        elif time.monotonic() - self._last_line >= 1.0:
+            self._last_line = time.monotonic()
+            print(f"  {text}", file=self.stream, flush=True)
+
+    def _clear(self) -> None:
+        if self._open:
+            self.stream.write("\r\x1b[2K")
+            self._open = False
+
+    def close(self) -> None:
+        if self._open:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._open = False
+
+
+def _status_line(seq: FlightSequence, loop: ControlLoop, vehicle) -> str:
+    phase = seq.phase
+    if phase == "fly" or (phase in ("failsafe", "abort", "handback") and loop.mode == L.FLY):
+        phase = f"{phase}:{loop.segment}" if phase != "fly" else loop.segment
+    e = loop.last_error_m
+    t = loop.last_t_plan
+    mode = vehicle.mode or "?"
+    return (f"{phase:<16} t {t:6.1f} s  |e| {e if math.isfinite(e) else float('nan'):6.3f} m  "
+            f"m_hat {loop.m_hat:5.2f} kg  {mode} {'armed' if vehicle.armed else 'disarmed'}")
+
+
+async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightResult:
+    sc = load_fly_scenario(opts)
+    mission = load_mission(opts.mission, sc, opts.duration_s)
+    rate = sc.setup.rate_hz
+    run_dir = Path(opts.run_dir) if opts.run_dir else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    events_f = open(run_dir / "events.log", "w")
+    prog = Progress(out, opts.progress)
+
+    def say(text):
+        events_f.write(f"{time.strftime('%H:%M:%S')} {text}\n")
+        events_f.flush()
+        prog.message(text)
+
+    own_mock = None
+    url = opts.connect
+    if url is None:
+        own_mock = mock
+        if own_mock is None:
+            say(f"starting the bundled mock ({opts.personality}, {'lockstep' if opts.lockstep else 'real time'})")
+            own_mock = start_bundled_mock(opts, sc, rate, run_dir)
+        url = own_mock.url
+    from sitl_mock.tlog import TlogWriter
+
+    tlog = TlogWriter(run_dir / "flight.tlog")
+    ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
+    lim = sc.setup.limits
+    tm = sc.thrust_model
+    limits = SafetyLimits(stale_s=opts.stale_ms * 1e-3, fence_radius_m=opts.fence_radius_m, ceiling_m=opts.ceiling_m,
+                          rate_max_rad_s=tuple(min(r, 20.0) for r in lim.rate_max_rad_s),
+                          thrust_n=(max(0.0, lim.thrust_n[0]), min(lim.thrust_n[1], tm.max_thrust_n)))
+    profile = PROFILES[opts.personality] if url is not None and opts.connect is None else None
+
+    def statustext(st):
+        say(f"autopilot {st}")
+
+    if opts.backend == "mavsdk":
+        from offboard.link.mavsdk_backend import MavsdkVehicle
+
+        vehicle = MavsdkVehicle(url, on_statustext=statustext)
+        say("MAVSDK backend: MAVSDK owns the link, flight.tlog stays empty")
+    else:
+        vehicle = MavlinkVehicle(url, tlog=tlog, profile=profile, on_statustext=statustext)
+    loop = ControlLoop(vehicle, ctl, tm, limits, rate_hz=rate, lockstep=opts.lockstep, spin_s=opts.spin_ms * 1e-3,
+                       predict_s=opts.predict_ms * 1e-3)
+    vehicle.on_state_batch = loop.on_state_batch
+
+    def make_plan(p_now, yaw, on_ground, home):
+        traj = mission.trajectory(home)
+        start = mission.start
+        return build_plan(traj, mission.duration_s, p_now, yaw, on_ground=on_ground, start=start,
+                          join=mission.join(traj), home=home,
+                          return_alt_m=2.5 if opts.return_home else None)
+
+    set_guid = opts.set_guid_options or (opts.connect is None and opts.personality == "ardupilot")
+    seq = FlightSequence(vehicle, loop, make_plan, limits,
+                         SequenceOptions(end=opts.end, on_fault=opts.on_fault, lockstep=opts.lockstep,
+                                         set_guid_options=set_guid, guided_nogps=opts.guided_nogps),
+                         say=say)
+    loop.on_fault = seq.on_fault
+    aio = asyncio.get_running_loop()
+    installed = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            aio.add_signal_handler(sig, seq.request_abort, signal.Signals(sig).name)
+            installed.append(sig)
+        except (NotImplementedError, RuntimeError, ValueError):
+            pass
+    _warm_up(ctl, make_plan, sc)
+    if opts.rt_priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(opts.rt_priority))
+            say(f"real-time scheduling: SCHED_FIFO priority {opts.rt_priority}")
+        except (AttributeError, OSError) as exc:
+            say(f"warning: cannot use SCHED_FIFO ({exc}); running at normal priority")
+    stop = asyncio.Event()
+    wall0 = time.perf_counter()
+    say(f"offboard fly: {sc.name} / {sc.controller} at {rate:g} Hz, mission {mission.name} ({mission.duration_s:g} s), "
+        f"link {url}, run folder {run_dir}")
+    tasks = []
+    try:
+        await vehicle.open()
+        tasks = [asyncio.ensure_future(loop.run(stop)), asyncio.ensure_future(vehicle.run_services(stop))]
+
+        async def progress():
+            while not stop.is_set():
+                prog.status(_status_line(seq, loop, vehicle))
+                try:
+                    await asyncio.wait_for(stop.wait(), 0.25)
+                except asyncio.TimeoutError:
+                    pass
+
+        tasks.append(asyncio.ensure_future(progress()))
+        await seq.run()
+    finally:
+        stop.set()
+        for t in tasks:
+            try:
+                await asyncio.wait_for(t, 2.0)
+            except (asyncio.TimeoutError, asyncio.CancelledError):
+                t.cancel()
+            except Exception:  # noqa: BLE001
+                log.exception("task failed")
+        prog.close()
+        for sig in installed:
+            aio.remove_signal_handler(sig)
+        await vehicle.close()
+        tlog.close()
+        if own_mock is not None and mock is None:
+            own_mock.stop()
+    wall = time.perf_counter() - wall0
+    flog = flight_log(loop, seq)
+    metrics = flight_metrics(sc, mission, seq, loop, vehicle, flog, wall, opts, run_dir)
+    from offboard.runtime.csvlog import write_log_csv
+
+    write_log_csv(run_dir / "controller.csv", flog)  # (a header only when the controller never flew)
+    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=1, sort_keys=True, default=_json_default))
+    if opts.plots and len(flog["t"]):
+        try:
+            from offboard.runtime.plots import flight_plots
+
+            metrics["plots"] = flight_plots(flog, run_dir, metrics)
+        except Exception as exc:  # noqa: BLE001 - a plot must not fail a flight
+            say(f"plots failed: {exc}")
+    events_f.close()
+    return FlightResult(metrics, run_dir, flog, seq, loop, own_mock)
+
+
+def _warm_up(ctl, make_plan, sc) -> None:
+    """Load every compiled kernel before the loop runs (a first call can take ~0.5 s): the controller, the
+    trajectory and plan code."""
+    from offboard.state import VehicleState
+
+    st = VehicleState.make(p=sc.initial.p)
+    ctl.update(0.0, st, Reference.hover(sc.initial.p))
+    ctl.reset(st)
+    try:
+        make_plan(np.array(sc.initial.p) + [0.0, 0.0, 3.0], 0.0, True, np.array(sc.initial.p) + [0.0, 0.0, 3.0])
+    except Exception:  # noqa: BLE001 - the real plan reports its own errors
+        pass
+
+
+def fly(opts: FlyOptions, **kw) -> FlightResult:
+    return asyncio.run(fly_async(opts, **kw))
+
+
+def start_bundled_mock(opts: FlyOptions, sc, rate: float, run_dir: Path):
+    from offboard.runtime import mock as M
+
+    in_thread = opts.mock_in_thread if opts.mock_in_thread is not None else opts.lockstep
+    if opts.mock_airborne or opts.mock_kw:
+        in_thread = True
+    if in_thread:
+        kw = dict(opts.mock_kw)
+        if opts.mock_airborne:
+            kw["initial_state"] = sc.initial
+        return M.start_in_thread(sc.vehicle, personality=opts.personality, lockstep=opts.lockstep, rate_hz=rate,
+                                 seed=opts.seed, log_path=run_dir / "mock.log", **kw)
+    return M.start_subprocess(_resolve(opts.config), personality=opts.personality, lockstep=opts.lockstep,
+                              rate_hz=rate, seed=opts.seed, log_path=run_dir / "mock.log")
+
+
+# =================================================================================================
+# results
+# =================================================================================================
+def flight_log(loop: ControlLoop, seq: FlightSequence) -> dict:
+    """The per-step log as named arrays (the layout of offboard/runtime/csvlog.py)."""
+    a = loop.log_array()
+    rec = a[:, L.COL_REC]
+    out = {
+        "t": a[:, L.COL_T], "plan": a[:, L.COL_PLAN], "t_plan": a[:, L.COL_TPLAN], "segment": a[:, L.COL_SEG],
+        "p": a[:, 3:6], "v": a[:, 6:9], "q": a[:, 9:13], "w": a[:, 13:16],
+        "p_ref": a[:, L.COL_PREF], "yaw_ref": a[:, L.COL_YAWREF], "e": a[:, L.COL_ETRUE],
+        "S": rec[:, REC_S], "X": rec[:, REC_X], "q_err": rec[:, REC_QERR], "q_d": rec[:, REC_QD],
+        "F": rec[:, REC_F], "m_hat": rec[:, REC_MHAT], "I_hat": rec[:, REC_IHAT], "thrust_n": rec[:, REC_THRUST],
+        "rates_cmd": rec[:, REC_RATES], "flags": rec[:, REC_THRUST_SAT:REC_TORQUE_SAT + 1],
+        "u_thrust": a[:, L.COL_U], "state_age": a[:, L.COL_AGE], "latency": a[:, L.COL_LAT],
+    }
+    return out
+
+
+def _seg_names(seq) -> list[str]:
+    return [s.name for s in seq.plan.segments] if seq.plan is not None else []
+
+
+def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle, flog: dict, wall: float,
+                   opts: FlyOptions, run_dir: Path) -> dict:
+    names = _seg_names(seq)
+    m_idx = names.index("mission") if "mission" in names else -1
+    sel = (flog["segment"] == m_idx) & (flog["plan"] == (seq.plan_id if seq.plan_id is not None else -1))
+    t = flog["t_plan"][sel]
+    ok = seq.outcome == "completed"
+    failure = seq.failure or (None if ok else (str(seq.fault) if seq.fault else seq.abort_reason))
+    if len(t):
+        seg = seq.plan.segments[m_idx]
+        tm = t - seg.start
+        err = np.linalg.norm(flog["e"][sel], axis=1)
+        full = seg.duration
+        flown = float(tm[-1]) + 1.0 / loop.rate_hz
+        m = tracking_metrics(tm, err, flog["thrust_n"][sel], np.full((len(tm), 3), np.nan), min(full, flown))
+        if flown < full - 2.0 / loop.rate_hz:
+            m["max_error_after_settle_m"] = None if not ok else m["max_error_after_settle_m"]
+        m_hat = float(flog["m_hat"][sel][-1])
+        i_hat = [float(x) for x in flog["I_hat"][sel][-1]]
+        flags = flog["flags"][sel]
+        satfrac = {k: float(np.mean(flags[:, i] > 0.5)) for i, k in enumerate(("thrust", "tilt", "rate", "torque"))}
+        max_e = float(np.max(err))
+    else:
+        m = {"settling_time_s": None, "max_error_after_settle_m": None, "rmse_last_half_m": None,
+             "error_at_s": {"5": None, "10": None, "20": None}, "thrust_n": None, "torque_nm": None}
+        m_hat, i_hat, satfrac, max_e, flown = None, None, None, None, 0.0
+    all_err = np.linalg.norm(flog["e"], axis=1) if len(flog["t"]) else np.zeros(0)
+    mock = opts.connect is None
+    st = vehicle.stats
+    metrics = {
+        "ok": ok,
+        "failure": failure,
+        "scenario": sc.name,
+        "mission": mission.name,
+        "controller": sc.controller,
+        "output": sc.setup.output,
+        "disturbance": sc.disturbance,
+        **m,
+        "mass_estimate": m_hat,
+        "inertia_estimate": i_hat,
+        "true_mass_kg": sc.vehicle.mass_kg if mock else None,
+        "true_inertia_kg_m2": list(sc.vehicle.inertia_kg_m2) if mock else None,
+        "saturation_fraction": satfrac,
+        "sim_time_s": flown,
+        "wall_time_s": wall,
+        "realtime_factor": (seq.loop.now() - (seq.t_plan_start or 0.0)) / wall if opts.lockstep and wall else None,
+        "fly": {
+            "outcome": seq.outcome,
+            "autopilot": vehicle.profile.name if vehicle.profile else None,
+            "backend": vehicle.backend,
+            "link": vehicle.url,
+            "bundled_mock": mock,
+            "lockstep": opts.lockstep,
+            "final_mode": seq.final_mode,
+            "final_armed": seq.final_armed,
+            "handed_back_to": seq.handed_back_to,
+            "fault": None if seq.fault is None else {"kind": seq.fault.kind, "detail": seq.fault.detail},
+            "faults": [{"kind": x.kind, "detail": x.detail} for x in seq.faults],
+            "aborted_by": seq.abort_reason,
+            "plan": [{"segment": s.name, "start_s": s.start, "duration_s": s.duration}
+                     for s in (seq.plan.segments if seq.plan else [])],
+            "max_error_whole_flight_m": float(np.max(all_err)) if len(all_err) else None,
+            "max_error_mission_m": max_e,
+            "events": [f"t={e['t']:.3f} [{e['phase']}] {e['text']}" for e in seq.events],
+            "statustext": [str(s) for s in vehicle.statustexts],
+            "loop": loop.stats.summary(),
+            "link_stats": {"rx_messages": st.rx_messages, "rx_bad": st.rx_bad, "tx_messages": st.tx_messages,
+                           "tx_errors": st.tx_errors, "states": vehicle.states,
+                           "state_rejected": dict(vehicle.assembler.rejected)},
+            "timesync": rtt_summary(vehicle.timesync),
+            "run_dir": str(run_dir),
+        },
+    }
+    return metrics
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return str(x)
+
+
+def _fmt(x, unit="", nd=3) -> str:
+    if x is None:
+        return "n/a"
+    if isinstance(x, (list, tuple)):
+        return "[" + ", ".join(_fmt(v, "", nd) for v in x) + "]" + (f" {unit}" if unit else "")
+    return f"{x:.{nd}f}{(' ' + unit) if unit else ''}"
+
+
+def print_summary(m: dict, out=sys.stdout) -> None:
+    """The end-of-flight table: tracking metrics over the mission (as `offboard sim`), then the flight."""
+    f = m["fly"]
+    lp = f["loop"]
+
+    def q(d, unit, nd=3):
+        if d["p50"] is None:
+            return "n/a"
+        return f"p50 {d['p50']:.{nd}f} / p99 {d['p99']:.{nd}f} / max {d['max']:.{nd}f} {unit}"
+
+    true_m = f" ({m['true_mass_kg']} kg)" if m.get("true_mass_kg") is not None else ""
+    thr = m.get("thrust_n") or {}
+    sat = m.get("saturation_fraction")
+    rows = [
+        ("result", "ok" if m["ok"] else f"FAILED: {m['failure']}"),
+        ("scenario / mission / controller", f"{m['scenario']} / {m['mission']} / {m['controller']}"),
+        ("autopilot / link", f"{f['autopilot']} / {f['link']}{' (bundled mock)' if f['bundled_mock'] else ''}"),
+        ("flight", f"{f['outcome']}; handed back to {f['handed_back_to']}; ended in {f['final_mode']} "
+                   f"({'armed' if f['final_armed'] else 'disarmed'})"),
+        ("settling time (|e| <= 0.05 m)", _fmt(m["settling_time_s"], "s", 2) if m["settling_time_s"] is not None
+         else "never"),
+        ("max |e| after settling", _fmt(m["max_error_after_settle_m"], "m", 4)),
+        ("RMS |e|, last half", _fmt(m["rmse_last_half_m"], "m", 4)),
+        ("max |e| mission / whole flight", f"{_fmt(f['max_error_mission_m'], '', 4)} / "
+                                           f"{_fmt(f['max_error_whole_flight_m'], 'm', 4)}"),
+        ("mass estimate (true)", f"{_fmt(m['mass_estimate'], 'kg')}{true_m}"),
+        ("thrust max / min / RMS last 10 s", f"{_fmt(thr.get('max'), '', 1)} / {_fmt(thr.get('min'), '', 1)} / "
+                                             f"{_fmt(thr.get('rms_last_10s'), '', 1)} N"),
+        ("time saturated (thrust/tilt/rate)",
+         " / ".join(f"{100 * sat[k]:.1f}%" for k in ("thrust", "tilt", "rate")) if sat else "n/a"),
+        ("loop", f"{lp['mode']}, {lp['steps']} steps at {lp['rate_hz']:g} Hz"
+                 + (f" (achieved {lp['achieved_rate_hz']:.1f} Hz)" if lp.get("achieved_rate_hz") else "")
+                 + f", {lp['overruns']} overruns, {lp['skipped_ticks']} skipped"),
+    ]
+    if "period_jitter_ms" in lp:
+        rows.append(("period jitter", q(lp["period_jitter_ms"], "ms")))
+    rows += [("state age at the step", q(lp["state_age_ms"], "ms")),
+             ("state-to-setpoint latency", q(lp["state_to_setpoint_latency_ms"], "ms")),
+             ("CPU per step", q(lp["cpu_per_step_us"], "us", 0)),
+             ("flight time / wall time", f"{m['sim_time_s']:.1f} s mission / {m['wall_time_s']:.1f} s wall"
+                                         + (f" ({m['realtime_factor']:.1f}x real time)" if m.get("realtime_factor")
+                                            else "")),
+             ("run folder", f["run_dir"])]
+    w = max(len(r[0]) for r in rows)
+    for k, v in rows:
+        print(f"  {k:<{w}}  {v}", file=out)
+
+
+__all__ = ["FlyOptions", "FlightResult", "fly", "fly_async", "load_mission", "load_fly_scenario", "print_summary",
+           "DEFAULT_CONFIG", "DEFAULT_MISSION"]

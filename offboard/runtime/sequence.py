@@ -1,0 +1,484 @@
+"""The flight sequence: a small state machine from connecting to handing the vehicle back.
+
+    connect -> configure -> preflight -> prestream -> mode -> arm -> fly (plan) -> handback -> landing -> done
+                                 any refusal: bounded retries, then "refused" with the reason
+                  a fault, SIGINT/SIGTERM: -> failsafe/abort -> hold (or silence) -> handback -> landing -> done
+
+Per autopilot (offboard/link/profiles.py):
+
+* **PX4**: stream setpoints first (the stream must run > 2 Hz for more than a second), DO_SET_MODE(1, 6, 0)
+  confirmed by HEARTBEAT.custom_mode (never by the ACK alone), arm, the controller flies the take-off and the
+  mission, then AUTO.LAND (or AUTO.LOITER) confirmed by HEARTBEAT, and the vehicle disarms on the ground.
+* **ArduPilot**: read GUID_OPTIONS and refuse to fly unless bit 3 ("SetAttitudeTarget interprets Thrust As
+  Thrust") is set -- or set it when told to; GUIDED (or GUIDED_NOGPS), arm (PreArm refusals such as "Need
+  Position Estimate" are retried, bounded), the same flight, then LAND (or LOITER).
+
+Every request is retried a bounded number of times with the autopilot's own words (its STATUSTEXT) in the
+message; every wait has a vehicle-time limit and a wall-time cap, so nothing hangs silently.  The vehicle is
+never left in OFFBOARD/GUIDED without setpoints: the stream stops only after the hand-back mode is confirmed
+(or when the state is stale, when a blind setpoint would be worse than the autopilot's own failsafe).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from offboard.link.profiles import GUID_OPTIONS_THRUST_AS_THRUST, PX4
+from offboard.link.vehicle import LinkTimeout
+from offboard.math.rotations import quat_to_euler
+from offboard.runtime.safety import Fault, check_plan
+from offboard.trajectory import Hover
+
+log = logging.getLogger("offboard.sequence")
+
+ACCEPTED = 0
+EXTENDED_SYS_STATE = 245
+HOME_POSITION = 242
+MAV_CMD_REQUEST_MESSAGE = 512
+
+
+class SequenceError(Exception):
+    """A refusal or a failure that ends the flight; the message says what and why."""
+
+
+class _Stop(Exception):
+    """A fault or an abort request interrupted the sequence."""
+
+
+@dataclass
+class SequenceOptions:
+    """end / on_fault: 'land' or 'hold' (the hand-back mode at the end and after a fault or SIGINT);
+    *_tries: bounded retries; times in vehicle seconds unless named *_wall_s."""
+
+    end: str = "land"
+    on_fault: str = "land"
+    lockstep: bool = False
+    mode_tries: int = 5
+    arm_tries: int = 30
+    arm_retry_s: float = 2.0
+    confirm_s: float = 3.0
+    retry_s: float = 1.0
+    handback_tries: int = 10
+    set_guid_options: bool = False
+    guided_nogps: bool = False
+    discover_wall_s: float = 15.0
+    first_state_wall_s: float = 10.0
+    land_timeout_s: float = 120.0
+    disarm_after_landed_s: float = 5.0
+    prestream_s: float | None = None
+
+    def __post_init__(self):
+        for name in ("end", "on_fault"):
+            if getattr(self, name) not in ("land", "hold"):
+                raise ValueError(f"{name} must be 'land' or 'hold', got {getattr(self, name)!r}")
+
+
+class FlightSequence:
+    """Drives one flight (see the module docstring).
+
+    vehicle: the backend (offboard/link/vehicle.py); loop: the ControlLoop; make_plan(p, yaw, on_ground, home)
+    -> FlightPlan; limits: the SafetyLimits (for the plan check); say(text): user-visible messages.
+    """
+
+    def __init__(self, vehicle, loop, make_plan, limits, options: SequenceOptions | None = None, say=None):
+        self.vehicle = vehicle
+        self.loop = loop
+        self.make_plan = make_plan
+        self.limits = limits
+        self.opt = options or SequenceOptions()
+        self._say = say or (lambda text: None)
+        self.phase = "connect"
+        self.events: list[dict] = []
+        self.plan = None
+        self.home = None
+        self.fault: Fault | None = None
+        self.faults: list[Fault] = []
+        self.abort_reason: str | None = None
+        self.outcome = "running"
+        self.failure: str | None = None
+        self.handed_back_to: str | None = None
+        self.final_mode: str | None = None
+        self.final_armed: bool | None = None
+        self.t_plan_start: float | None = None
+        self.plan_id: int | None = None  # the loop's id of the flight plan (other ids: holds)
+        self._wake = asyncio.Event()
+        self._in_flight = False  # we may have the vehicle in OFFBOARD/GUIDED: a hand-back is owed
+        self._airborne_start = False
+        self._force_exit = False
+
+    # -- reporting ------------------------------------------------------------------------------------------
+    def say(self, text: str) -> None:
+        self.events.append({"t_wall": time.time(), "t": self.loop.now(), "phase": self.phase, "text": text})
+        log.info("%s", text)
+        self._say(text)
+
+    def _enter(self, phase: str) -> None:
+        self.phase = phase
+        self.events.append({"t_wall": time.time(), "t": self.loop.now(), "phase": phase, "text": f"-> {phase}"})
+
+    # -- external events ----------------------------------------------------------------------------------
+    def on_fault(self, fault: Fault) -> None:
+        """A fault seen by the loop or the sequence: the first one ends the flight, every one is reported."""
+        if any(f.kind == fault.kind for f in self.faults):
+            return
+        self.faults.append(fault)
+        if self.fault is None:
+            self.fault = fault
+            self._wake.set()
+        else:
+            self.say(f"also: {fault}")
+
+    def request_abort(self, reason: str) -> None:
+        if self.abort_reason is None:
+            self.abort_reason = reason
+            self._wake.set()
+        else:
+            self._force_exit = True
+            self._wake.set()
+
+    def _interrupted(self) -> bool:
+        return self.fault is not None or self.abort_reason is not None
+
+    def _check(self) -> None:
+        if self._interrupted():
+            raise _Stop()
+
+    # -- waiting --------------------------------------------------------------------------------------------
+    async def _wait(self, pred, timeout_s: float, *, interruptible: bool = True, wall_s: float | None = None):
+        """Wait until pred() holds, for timeout_s of loop time (vehicle time in lockstep) and at most wall_s
+        of wall time (default 3 x timeout + 5 s); True if it held."""
+        t_end = self.loop.now() + timeout_s
+        wall_end = time.monotonic() + (3.0 * timeout_s + 5.0 if wall_s is None else wall_s)
+        while True:
+            if pred():
+                return True
+            if interruptible:
+                self._check()
+            if self._force_exit:
+                raise _Stop()
+            if self.loop.now() >= t_end or time.monotonic() >= wall_end:
+                return bool(pred())
+            await self.vehicle.changed(0.05)
+
+    async def _sleep(self, dt: float, *, interruptible: bool = True) -> None:
+        await self._wait(lambda: False, dt, interruptible=interruptible)
+
+    def _last_text(self, since: int) -> str:
+        texts = self.vehicle.statustexts[since:]
+        return f' ("{texts[-1].text}")' if texts else ""
+
+    # -- the sequence ---------------------------------------------------------------------------------------
+    async def run(self) -> str:
+        try:
+            try:
+                await self._connect()
+                await self._configure()
+                await self._preflight()
+                await self._prestream()
+                await self._take_control()
+                await self._fly()
+                await self._handback(self.opt.end, "mission complete")
+                await self._landing()
+                self.outcome = "completed"
+            except _Stop:
+                await self._safe_end()
+            except SequenceError as exc:
+                self.failure = str(exc)
+                self.say(f"REFUSED: {exc}")
+                self.outcome = "refused"
+                if self._in_flight:
+                    await self._safe_end(refused=True)
+        except _Stop:
+            self.say("forced exit: hand-back requested without waiting for confirmation")
+            self._last_ditch()
+            self.outcome = self.outcome if self.outcome != "running" else "aborted"
+        finally:
+            self.final_mode = self.vehicle.mode
+            self.final_armed = self.vehicle.armed
+            self._enter("done")
+        return self.outcome
+
+    async def _connect(self) -> None:
+        self._enter("connect")
+        v = self.vehicle
+        if not await self._wait(lambda: v.found, self.opt.discover_wall_s, wall_s=self.opt.discover_wall_s):
+            raise SequenceError(f"no HEARTBEAT from an autopilot on {v.url} within {self.opt.discover_wall_s:g} s "
+                                "(is it running, and does it send to this address?)")
+        if v.profile is None:
+            raise SequenceError(f"autopilot type {v.heartbeat.autopilot} is neither PX4 (12) nor ArduPilot (3)")
+        self.say(f"connected to {v.profile.name} (system {v.target_system}, component {v.target_component}), "
+                 f"mode {v.mode}, {'armed' if v.armed else 'disarmed'}")
+
+    async def _configure(self) -> None:
+        self._enter("configure")
+        v, p = self.vehicle, self.vehicle.profile
+        rate = self.loop.rate_hz
+        for mid in p.state_streams:
+            try:
+                res = await v.set_message_interval(mid, rate)
+            except LinkTimeout:
+                res = None
+            if res != ACCEPTED:
+                self.say(f"warning: SET_MESSAGE_INTERVAL({mid}, {rate:g} Hz) -> "
+                         f"{'no answer' if res is None else v.result_name(res)}")
+        # one state source: in lockstep the others would make the mock wait for answers we owe; in real time
+        # they only cost parsing (the rates are per link: nobody else listens to ours)
+        for mid in p.other_state_streams:
+            try:
+                await v.set_message_interval(mid, -1)
+            except LinkTimeout:
+                pass
+        for mid, hz in ((EXTENDED_SYS_STATE, 5.0),):
+            try:
+                await v.set_message_interval(mid, hz)
+            except LinkTimeout:
+                pass
+        try:
+            await v.command(MAV_CMD_REQUEST_MESSAGE, float(HOME_POSITION), timeout=0.5, resends=1)
+        except LinkTimeout:
+            pass
+        if not await self._wait(lambda: v.state is not None, self.opt.first_state_wall_s,
+                                wall_s=self.opt.first_state_wall_s):
+            names = " + ".join(str(m) for m in p.state_streams)
+            raise SequenceError(f"no vehicle state (message {names}) within {self.opt.first_state_wall_s:g} s"
+                                f"{'; rejected: ' + str(v.assembler.rejected) if v.assembler.rejected else ''}")
+        v.answer_any_state = False
+        self.say(f"state from {v.assembler.source} at {rate:g} Hz requested")
+
+    def _on_ground(self) -> bool:
+        v = self.vehicle
+        og = v.on_ground
+        if og is None:
+            return not v.armed
+        return og
+
+    async def _preflight(self) -> None:
+        self._enter("preflight")
+        v = self.vehicle
+        await self._wait(lambda: v.landed_state is not None and v.home is not None, 2.0, wall_s=3.0)
+        st = v.state
+        on_ground = self._on_ground()
+        self._airborne_start = not on_ground
+        if v.home is not None:
+            home = np.array(v.home, dtype=float)
+        elif on_ground:
+            home = st.p.copy()
+        else:
+            raise SequenceError("the vehicle is flying and sent no HOME_POSITION: cannot place the mission")
+        self.home = home
+        self.loop.home = home
+        yaw = float(quat_to_euler(st.q)[2])
+        # off the event loop: building and checking a plan takes ~0.2 s, the control loop keeps its rate
+        self.plan = await asyncio.to_thread(self.make_plan, st.p.copy(), yaw, on_ground, home)
+        why = await asyncio.to_thread(lambda: check_plan(self.plan.points(), home, self.limits))
+        if why:
+            raise SequenceError(why)
+        segs = ", ".join(f"{s.name} {s.duration:.1f} s" for s in self.plan.segments)
+        self.say(f"plan: {segs} (total {self.plan.duration:.1f} s); home {np.round(home, 2).tolist()}, "
+                 f"{'on the ground' if on_ground else 'airborne'}")
+        p = v.profile
+        if p.thrust_param == "GUID_OPTIONS":
+            await self._check_guid_options()
+
+    async def _check_guid_options(self) -> None:
+        v = self.vehicle
+        try:
+            val = int(round(await v.get_param("GUID_OPTIONS")))
+        except LinkTimeout:
+            raise SequenceError("ArduPilot did not answer a read of GUID_OPTIONS") from None
+        if val & GUID_OPTIONS_THRUST_AS_THRUST:
+            self.say(f"GUID_OPTIONS = {val}: bit 3 set, SET_ATTITUDE_TARGET thrust is thrust")
+            return
+        if not self.opt.set_guid_options:
+            raise SequenceError(
+                f"ArduPilot GUID_OPTIONS = {val}: bit 3 (value 8, 'SetAttitudeTarget interprets Thrust As Thrust') "
+                "is not set, so ArduPilot would read our thrust as a climb-rate demand. Set GUID_OPTIONS to "
+                f"{val | GUID_OPTIONS_THRUST_AS_THRUST} on the vehicle, or run with --set-guid-options")
+        new = val | GUID_OPTIONS_THRUST_AS_THRUST
+        try:
+            got = int(round(await v.set_param("GUID_OPTIONS", float(new))))
+        except LinkTimeout:
+            raise SequenceError("ArduPilot did not confirm setting GUID_OPTIONS") from None
+        if not got & GUID_OPTIONS_THRUST_AS_THRUST:
+            raise SequenceError(f"ArduPilot kept GUID_OPTIONS = {got} after we set {new}")
+        self.say(f"GUID_OPTIONS {val} -> {got} (bit 3: thrust is thrust)")
+
+    async def _prestream(self) -> None:
+        self._enter("prestream")
+        v = self.vehicle
+        if self._airborne_start:
+            st = v.state
+            self.loop.fly(Hover(st.p.copy(), float(quat_to_euler(st.q)[2])), reset=True)
+        else:
+            self.loop.idle()
+        dt = self.opt.prestream_s if self.opt.prestream_s is not None else v.profile.prestream_s
+        await self._sleep(dt)
+
+    def _control_mode(self) -> str:
+        p = self.vehicle.profile
+        if p is not PX4 and self.opt.guided_nogps:
+            return "GUIDED_NOGPS"
+        return p.control_mode
+
+    async def _request_mode(self, mode: str, tries: int, *, interruptible: bool = True) -> None:
+        v = self.vehicle
+        why = ""
+        for i in range(tries):
+            if v.mode == mode:
+                return
+            mark = len(v.statustexts)
+            try:
+                res = await v.set_mode(mode)
+            except LinkTimeout:
+                res = None
+            if res == ACCEPTED:
+                if await self._wait(lambda: v.mode == mode, self.opt.confirm_s, interruptible=interruptible):
+                    self.say(f"mode {mode} confirmed by HEARTBEAT")
+                    return
+                why = f"ACCEPTED, but HEARTBEAT still shows {v.mode}{self._last_text(mark)}"
+            else:
+                why = ("no COMMAND_ACK" if res is None else v.result_name(res)) + self._last_text(mark)
+            self.say(f"mode {mode} not entered: {why}; retry {i + 1}/{tries}")
+            await self._sleep(self.opt.retry_s, interruptible=interruptible)
+        raise SequenceError(f"mode {mode} not entered after {tries} requests: {why}")
+
+    async def _take_control(self) -> None:
+        self._enter("mode")
+        self._in_flight = True
+        await self._request_mode(self._control_mode(), self.opt.mode_tries)
+        self._check()
+        if not self.vehicle.armed:
+            self._enter("arm")
+            await self._arm()
+
+    async def _arm(self) -> None:
+        v = self.vehicle
+        why = ""
+        for i in range(self.opt.arm_tries):
+            mark = len(v.statustexts)
+            try:
+                res = await v.arm(True)
+            except LinkTimeout:
+                res = None
+            if res == ACCEPTED:
+                if await self._wait(lambda: v.armed, self.opt.confirm_s):
+                    self.say("armed (confirmed by HEARTBEAT)")
+                    return
+                why = f"ACCEPTED, but HEARTBEAT shows disarmed{self._last_text(mark)}"
+            else:
+                why = ("no COMMAND_ACK" if res is None else v.result_name(res)) + self._last_text(mark)
+            if v.mode != self._control_mode():
+                raise SequenceError(f"the vehicle left {self._control_mode()} (now {v.mode}) while arming: {why}")
+            self.say(f"arming refused: {why}; retry {i + 1}/{self.opt.arm_tries}")
+            await self._sleep(self.opt.arm_retry_s)
+        raise SequenceError(f"arming refused {self.opt.arm_tries} times: {why}")
+
+    async def _fly(self) -> None:
+        self._enter("fly")
+        v, loop, plan = self.vehicle, self.loop, self.plan
+        self.plan_id = loop.fly(plan, reset=True)
+        self.t_plan_start = loop.t0
+        self.say(f"flying the plan ({plan.duration:.1f} s)")
+        mode = self._control_mode()
+        while loop.now() - loop.t0 < plan.duration:
+            self._check()
+            if v.mode != mode:  # a failsafe, the pilot or a GCS took over: do not fight it, hand back
+                self.on_fault(Fault("mode", f"the autopilot left {mode} (now {v.mode})", False))
+                self._check()
+            await v.changed(0.05)
+            if self._force_exit:
+                raise _Stop()
+
+    async def _handback(self, how: str, why: str) -> None:
+        self._enter("handback")
+        mode = self.vehicle.profile.handback[how]
+        self.say(f"{why}: handing back ({mode})")
+        await self._request_mode(mode, self.opt.handback_tries, interruptible=False)
+        self.handed_back_to = mode
+        self._in_flight = False
+        self.loop.keepalive()
+
+    async def _landing(self) -> None:
+        v = self.vehicle
+        if self.handed_back_to != v.profile.handback["land"]:
+            return
+        self._enter("landing")
+        if not v.armed:
+            self.say("disarmed")
+            return
+        landed_at = None
+        t_end = self.loop.now() + self.opt.land_timeout_s
+        wall_end = time.monotonic() + 3.0 * self.opt.land_timeout_s + 10.0
+        sent_disarm = False
+        while v.armed:
+            if self._force_exit:
+                raise _Stop()
+            if self.loop.now() > t_end or time.monotonic() > wall_end:
+                raise SequenceError(f"the vehicle did not land and disarm within {self.opt.land_timeout_s:g} s "
+                                    f"(it is in {v.mode}, {'armed' if v.armed else 'disarmed'})")
+            if v.on_ground:
+                landed_at = self.loop.now() if landed_at is None else landed_at
+                if not sent_disarm and self.loop.now() - landed_at > self.opt.disarm_after_landed_s:
+                    self.say("landed but still armed: disarming")
+                    sent_disarm = True
+                    try:
+                        await v.arm(False)
+                    except LinkTimeout:
+                        pass
+            else:
+                landed_at = None
+            await v.changed(0.1)
+        self.say("landed and disarmed")
+
+    async def _safe_end(self, refused: bool = False) -> None:
+        v = self.vehicle
+        if self.fault is not None:
+            self._enter("failsafe")
+            self.outcome = "failsafe" if not refused else self.outcome
+            self.say(f"FAILSAFE: {self.fault}")
+            how = self.opt.on_fault
+        elif self.abort_reason is not None:
+            self._enter("abort")
+            self.outcome = "aborted" if not refused else self.outcome
+            self.say(f"interrupted ({self.abort_reason}): controlled hand-back")
+            how = self.opt.on_fault
+        else:
+            how = self.opt.on_fault
+        if v.profile is None or (not self._in_flight and not v.profile.in_control(v.mode or "")):
+            self.loop.keepalive()  # nothing of ours to hand back
+            return
+        if self.fault is not None and self.fault.blind:
+            self.loop.silent()  # no state: the autopilot's own failsafe flies better than a blind setpoint
+        elif v.state is not None:
+            st = v.state
+            self.loop.fly(Hover(st.p.copy(), float(quat_to_euler(st.q)[2])), reset=False)
+            self.loop.check_envelope = False
+        if not v.armed and self._on_ground():
+            how = "hold"  # disarmed in OFFBOARD/GUIDED: switch to a mode that is not ours, nothing to land
+        try:
+            await self._handback(how, "failsafe" if self.fault else "abort")
+        except SequenceError as exc:
+            self.failure = (self.failure + "; " if self.failure else "") + f"hand-back failed: {exc}"
+            self.say(f"hand-back failed: {exc}")
+            return
+        try:
+            await self._landing()
+        except SequenceError as exc:
+            self.failure = (self.failure + "; " if self.failure else "") + str(exc)
+            self.say(str(exc))
+
+    def _last_ditch(self) -> None:
+        v = self.vehicle
+        if v.profile is None:
+            return
+        mode = v.profile.handback[self.opt.on_fault]
+        for _ in range(3):
+            v.set_mode_nowait(mode)
+
+
+__all__ = ["FlightSequence", "SequenceOptions", "SequenceError"]

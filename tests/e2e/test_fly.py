@@ -1,0 +1,310 @@
+"""`offboard fly` end to end: the app flies the bundled mock over real loopback UDP.
+
+Lockstep runs (deterministic, ~5x faster than real time): the paper mission with the PX4 and the ArduPilot
+personality from the ground to a disarmed landing, and tracking against `offboard sim` for the same config.
+Real time: the first-flight mission at 250 Hz through the CLI (tlog, CSV, plots), SIGINT mid-flight, and a 2 s
+link outage.  Every wait is bounded.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from offboard.runtime.app import FlyOptions, fly
+from offboard.runtime.mock import start_in_thread
+from offboard.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = str(ROOT / "configs/paper_realistic.yaml")
+FIRST = str(ROOT / "configs/missions/first_flight.yaml")
+
+pytestmark = pytest.mark.slow
+
+
+def _lockstep(tmp_path, name, **kw):
+    kw.setdefault("config", PAPER)
+    kw.setdefault("mission", None)
+    return fly(FlyOptions(lockstep=True, run_dir=str(tmp_path / name), plots=False, progress=False, **kw))
+
+
+def _tlog_types(path: Path) -> dict:
+    from pymavlink import mavutil
+
+    mlog = mavutil.mavlink_connection(str(path), dialect="common")
+    counts: dict = {}
+    while True:
+        m = mlog.recv_match()
+        if m is None:
+            break
+        key = (m.get_type(), m.get_srcComponent())
+        counts[key] = counts.get(key, 0) + 1
+    return counts
+
+
+def _assert_landed_disarmed(res, land_mode):
+    m = res.metrics
+    f = m["fly"]
+    assert m["ok"], (m["failure"], f["events"])
+    assert f["outcome"] == "completed"
+    assert f["handed_back_to"] == land_mode and f["final_mode"] == land_mode
+    assert f["final_armed"] is False
+    srv = res.mock.server
+    assert not srv.autopilot.armed
+    assert srv.vehicle.on_ground and not srv.vehicle.crashed
+    # the whole mission flown, every state answered once (lockstep)
+    assert m["sim_time_s"] == pytest.approx(20.0, abs=0.01)
+    loop = f["loop"]
+    assert loop["steps"] == loop["setpoints_sent"] and srv.lockstep_timeouts == 0
+
+
+@pytest.fixture(scope="module")
+def sim_metrics():
+    from offboard.sim import simulate
+
+    return simulate(load_scenario(PAPER)).metrics
+
+
+def test_paper_mission_px4_lockstep_from_the_ground_to_a_disarmed_landing(tmp_path):
+    res = _lockstep(tmp_path, "px4")
+    _assert_landed_disarmed(res, "AUTO.LAND")
+    m = res.metrics
+    assert m["max_error_after_settle_m"] <= 0.05
+    assert abs(m["mass_estimate"] - 3.5) < 0.15  # from the nominal 3.0 kg
+    ev = " | ".join(m["fly"]["events"])
+    assert "mode OFFBOARD confirmed by HEARTBEAT" in ev and "armed (confirmed by HEARTBEAT)" in ev
+    # the tlog holds both directions and reads back with pymavlink (what mavlogdump.py uses)
+    counts = _tlog_types(res.run_dir / "flight.tlog")
+    assert counts[("SET_ATTITUDE_TARGET", 191)] == m["fly"]["loop"]["setpoints_sent"]
+    assert counts[("HEARTBEAT", 191)] >= 5 and counts[("ODOMETRY", 1)] > 10000
+    assert counts[("COMMAND_ACK", 1)] >= 3
+    header = (res.run_dir / "controller.csv").read_text().split("\n", 1)[0]
+    for col in ("e_x [m]", "S_x [m/s]", "X_x [rad/s]", "m_hat [kg]", "I_hat_x [kg m^2]", "thrust_n [N]", "q_d_w",
+                "rates_cmd_x [rad/s]"):
+        assert col in header
+
+
+def test_paper_mission_ardupilot_lockstep_sets_guid_options_waits_for_the_ekf_and_lands(tmp_path):
+    res = _lockstep(tmp_path, "ap", personality="ardupilot")
+    _assert_landed_disarmed(res, "LAND")
+    m = res.metrics
+    assert m["max_error_after_settle_m"] <= 0.05
+    ev = " | ".join(m["fly"]["events"])
+    assert "GUID_OPTIONS 0 -> 8" in ev
+    assert "mode GUIDED confirmed by HEARTBEAT" in ev
+    assert "Need Position Estimate" in ev  # arming refused until the EKF has a position, then retried
+    assert int(res.mock.server.autopilot.params["GUID_OPTIONS"]) & 8
+
+
+def test_tracking_over_mavlink_matches_offboard_sim(tmp_path, sim_metrics):
+    """The paper_realistic vehicle and mission, the controller from the nominal 3.0 kg / 0.039 kg m^2: the
+    mock starts where the sim starts (in the air at the scenario's initial state, PX4 holding it)."""
+    res = _lockstep(tmp_path, "track", mock_airborne=True)
+    m = res.metrics
+    assert m["ok"], m["failure"]
+    fly_e = m["max_error_after_settle_m"]
+    sim_e = sim_metrics["max_error_after_settle_m"]
+    assert fly_e <= 0.05
+    assert abs(fly_e - sim_e) <= 0.2 * sim_e, (fly_e, sim_e)
+    assert abs(m["mass_estimate"] - sim_metrics["mass_estimate"]) < 0.05
+
+
+def test_arducopter_without_guid_options_bit3_is_refused_with_the_reason(tmp_path):
+    sc = load_scenario(PAPER)
+    mock = start_in_thread(sc.vehicle, personality="ardupilot", lockstep=True)
+    try:
+        t0 = time.monotonic()
+        res = fly(FlyOptions(config=PAPER, mission=None, lockstep=True, connect=mock.url, run_dir=str(tmp_path),
+                             plots=False, progress=False))
+        assert time.monotonic() - t0 < 30
+    finally:
+        mock.stop()
+    m = res.metrics
+    assert not m["ok"] and m["fly"]["outcome"] == "refused"
+    assert "GUID_OPTIONS" in m["failure"] and "--set-guid-options" in m["failure"]
+    assert not mock.server.autopilot.armed
+
+
+def test_first_flight_in_real_time_at_250_hz_through_the_cli(tmp_path):
+    """The newcomer's command (real time, the mock in its own process): tlog, CSV and plots in the run folder."""
+    run = tmp_path / "rt"
+    p = subprocess.run([sys.executable, "-m", "offboard.cli", "fly", "--json", "-q", "--run-dir", str(run)],
+                       capture_output=True, text=True, timeout=150, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-3000:]
+    m = json.loads(p.stdout)
+    f = m["fly"]
+    assert m["ok"] and f["final_mode"] == "AUTO.LAND" and f["final_armed"] is False
+    lp = f["loop"]
+    assert lp["mode"] == "real time" and lp["rate_hz"] == 250
+    assert lp["achieved_rate_hz"] >= 225  # deadline-based: skipped ticks only when the machine stalls us
+    assert lp["overruns"] <= 0.05 * lp["steps"]
+    assert lp["state_to_setpoint_latency_ms"]["p50"] < 5.0
+    # (not max-after-settling: one stall of a loaded CI machine would decide it)
+    assert m["rmse_last_half_m"] <= 0.03 and f["max_error_mission_m"] <= 0.25
+    for name in ("flight.tlog", "controller.csv", "metrics.json", "tracking.png", "estimates_and_commands.png",
+                 "loop_timing.png"):
+        assert (run / name).is_file(), name
+    dump = subprocess.run([sys.executable, str(Path(sys.executable).parent / "mavlogdump.py"), "--types",
+                           "SET_ATTITUDE_TARGET", str(run / "flight.tlog")], capture_output=True, text=True,
+                          timeout=60)
+    assert dump.returncode == 0 and dump.stdout.count("SET_ATTITUDE_TARGET") > 1000
+
+
+def _wait(pred, timeout):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.05)
+    return pred()
+
+
+def test_sigint_mid_flight_hands_back_to_a_px4_mode(tmp_path):
+    sc = load_scenario(PAPER)
+    mock = start_in_thread(sc.vehicle, personality="px4", lockstep=False)
+    srv = mock.server
+    proc = subprocess.Popen([sys.executable, "-m", "offboard.cli", "fly", "--connect", mock.url, "--json", "-q",
+                             "--no-plots", "--run-dir", str(tmp_path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        def airborne():
+            ap = srv.autopilot
+            return ap.nav_state == "OFFBOARD" and ap.armed and srv.vehicle.true_state().p[2] < 5.0 - 1.0
+        assert _wait(airborne, 60), "the app never took off"
+        os.kill(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+        assert proc.returncode == 130, err[-3000:]
+        m = json.loads(out)
+        assert m["fly"]["outcome"] == "aborted" and m["fly"]["aborted_by"] == "SIGINT"
+        assert m["fly"]["handed_back_to"] == "AUTO.LAND"
+        assert srv.autopilot.nav_state != "OFFBOARD"
+        assert _wait(lambda: not srv.autopilot.armed, 30)
+        assert srv.autopilot.nav_state == "AUTO_LAND" and not srv.vehicle.crashed
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        mock.stop()
+
+
+class _Outage:
+    """A link fault channel (sitl_mock.link_faults.FaultChannel's interface) that drops every datagram in a
+    window of vehicle time."""
+
+    def __init__(self, t0, t1):
+        self.t0, self.t1 = t0, t1
+        self.dropped = 0
+
+    def process(self, data, now):
+        if self.t0 <= now < self.t1:
+            self.dropped += 1
+            return []
+        return [(now, data)]
+
+
+def test_two_second_link_outage_fails_safe_and_lands(tmp_path):
+    sc = load_scenario(PAPER)
+    mock = start_in_thread(sc.vehicle, personality="px4", lockstep=True)
+    srv = mock.server
+    up, down = _Outage(12.0, 14.0), _Outage(12.0, 14.0)  # while climbing/transferring, 2.5 m up
+    srv.links[0].up, srv.links[0].down = up, down
+    try:
+        res = fly(FlyOptions(config=PAPER, mission=FIRST, lockstep=True, connect=mock.url, run_dir=str(tmp_path),
+                             plots=False, progress=False))
+    finally:
+        mock.stop()
+    m = res.metrics
+    f = m["fly"]
+    assert down.dropped >= 400  # 2 s of 250 Hz state (in lockstep the app, without state, sends nothing)
+    assert not m["ok"] and f["outcome"] == "failsafe"
+    # seen as a 2 s gap in the state, and as PX4 leaving OFFBOARD (its failsafe) -- whichever came first
+    kinds = {x["kind"]: x["detail"] for x in f["faults"]}
+    assert f["fault"]["kind"] in ("stale", "mode") and "stale" in kinds, f["faults"]
+    assert "2.0" in kinds["stale"], kinds["stale"]
+    assert "FAILSAFE" in " ".join(f["events"])
+    # the vehicle failed safe on its own (offboard loss) and the app then handed it to AUTO.LAND
+    assert any("offboard control lost" in text for _, text in srv.autopilot.events)
+    assert f["handed_back_to"] == "AUTO.LAND" and f["final_armed"] is False
+    assert not srv.autopilot.armed and srv.vehicle.on_ground and not srv.vehicle.crashed
+
+
+def _faulty_flight(tmp_path, predict_ms=0.0, **server_kw):
+    sc = load_scenario(PAPER)
+    mock = start_in_thread(sc.vehicle, personality="px4", lockstep=True, **server_kw)
+    try:
+        res = fly(FlyOptions(config=PAPER, mission=FIRST, lockstep=True, connect=mock.url, run_dir=str(tmp_path),
+                             plots=False, progress=False, predict_ms=predict_ms))
+    finally:
+        mock.stop()
+    return res, mock.server
+
+
+def test_ten_percent_loss_each_way(tmp_path):
+    from sitl_mock.link_faults import LinkFaultSpec, LinkFaults
+
+    res, srv = _faulty_flight(tmp_path, link_faults=LinkFaults(up=LinkFaultSpec(loss=0.1),
+                                                               down=LinkFaultSpec(loss=0.1)))
+    m = res.metrics
+    assert m["ok"], (m["failure"], m["fly"]["events"])
+    assert m["fly"]["final_mode"] == "AUTO.LAND" and not srv.autopilot.armed and not srv.vehicle.crashed
+    faults = srv.stats()["faults"]
+    assert faults["0:up"]["dropped"] > 300 and faults["0:down"]["dropped"] > 300
+    assert m["rmse_last_half_m"] < 0.03 and m["fly"]["max_error_mission_m"] < 0.1
+
+
+def test_twenty_ms_latency_with_jitter_each_way_compensated_by_prediction(tmp_path):
+    """40 ms round trip: uncompensated, these gains (attitude bandwidth 20 rad/s) ride the rate limit (0.19 m
+    RMS, measured); controlling the state predicted 40 ms ahead (--predict-ms 40) tracks as without latency."""
+    from sitl_mock.link_faults import LinkFaultSpec, LinkFaults
+
+    lat = LinkFaultSpec(latency_ms=20.0, jitter_ms=5.0)
+    res, srv = _faulty_flight(tmp_path, predict_ms=40.0, link_faults=LinkFaults(up=lat, down=lat))
+    m = res.metrics
+    assert m["ok"], (m["failure"], m["fly"]["events"])
+    assert m["fly"]["final_mode"] == "AUTO.LAND" and not srv.autopilot.armed and not srv.vehicle.crashed
+    assert m["rmse_last_half_m"] < 0.03 and m["fly"]["max_error_mission_m"] < 0.06
+    assert m["saturation_fraction"]["rate"] < 0.01
+
+
+def test_payload_drop_mid_mission_mass_estimate_reconverges(tmp_path):
+    from sitl_mock.link_faults import PayloadDrop, VehicleFaults
+
+    res, srv = _faulty_flight(tmp_path, vehicle_faults=VehicleFaults(events=(PayloadDrop(t_s=15.0, mass_kg=2.6),)))
+    m = res.metrics
+    assert m["ok"], (m["failure"], m["fly"]["events"])
+    log = res.log
+    mission = [s for s in m["fly"]["plan"] if s["segment"] == "mission"][0]
+    t_drop = 15.0 - res.sequence.t_plan_start  # plan time of the drop
+    assert mission["start_s"] < t_drop < mission["start_s"] + mission["duration_s"] - 5.0
+    sel = log["plan"] == res.sequence.plan_id
+    tp, m_hat = log["t_plan"][sel], log["m_hat"][sel]
+    err = np.linalg.norm(log["e"][sel], axis=1)
+    before = m_hat[(tp > t_drop - 1.0) & (tp < t_drop)]
+    assert abs(before.mean() - 3.5) < 0.1
+    end = (tp > mission["start_s"] + mission["duration_s"] - 1.5) & (tp < mission["start_s"] + mission["duration_s"])
+    assert abs(m_hat[end].mean() - 2.6) < 0.1  # re-converged to the new mass
+    assert err[end].max() < 0.03  # and the tracking recovered
+    assert err[(tp > t_drop) & (tp < t_drop + 3.0)].max() < 0.5  # bounded transient
+
+
+def test_mavsdk_backend_flies_a_short_mission_in_real_time(tmp_path):
+    pytest.importorskip("mavsdk")
+    mission = tmp_path / "hop.yaml"
+    mission.write_text("name: hop\nframe: home\nduration_s: 3\ntrajectory: {type: hover, position_m: [0, 0, -2]}\n")
+    p = subprocess.run([sys.executable, "-m", "offboard.cli", "fly", "--backend", "mavsdk", "--mission", str(mission),
+                        "--json", "-q", "--no-plots", "--run-dir", str(tmp_path / "run")],
+                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-3000:]
+    m = json.loads(p.stdout)
+    f = m["fly"]
+    assert f["backend"] == "mavsdk" and m["ok"] and f["final_mode"] == "AUTO.LAND" and f["final_armed"] is False
+    assert f["loop"]["achieved_rate_hz"] >= 225 and m["rmse_last_half_m"] < 0.05
