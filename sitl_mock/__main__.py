@@ -153,6 +153,14 @@ def motor_loss(s: str) -> MotorLoss:
     return MotorLoss(t, i, probability(parts[2]))
 
 
+def outage(s: str) -> tuple[float, float]:
+    parts = s.split(":")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected T:DUR (start [s], duration [s]), got {s!r}")
+    t0, dur = nonneg(parts[0]), positive(parts[1])
+    return (t0, dur)
+
+
 def battery_sag(s: str) -> BatterySag:
     parts = s.split(":")
     if len(parts) != 2:
@@ -202,6 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
                        metavar="V", dest=f"{name.replace('-', '_')}_up", help="  client -> vehicle only")
         g.add_argument(f"--{name.replace('-ms', '')}-down{'-ms' if name.endswith('-ms') else ''}", type=typ,
                        metavar="V", dest=f"{name.replace('-', '_')}_down", help="  vehicle -> client only")
+    g.add_argument("--outage", type=outage, action="append", metavar="T:DUR",
+                   help="from T for DUR seconds every datagram is dropped, both directions (repeatable)")
     g = ap.add_argument_group("vehicle faults (vehicle time)")
     g.add_argument("--sensor-noise", type=sensor_noise, metavar="POS,VEL,ATT,GYRO",
                    help="std devs from boot: position [m], velocity [m/s], attitude [rad], gyro [rad/s]")
@@ -231,6 +241,8 @@ def _link_faults(a) -> LinkFaults:
                 v = getattr(a, name)
             if v is not None:
                 kw[field] = v
+        if a.outage:
+            kw["outages"] = tuple(a.outage)
         return LinkFaultSpec(**kw)
     return LinkFaults(up=spec("up"), down=spec("down"))
 

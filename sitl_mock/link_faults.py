@@ -56,8 +56,13 @@ class LinkFaultSpec:
     reorder_delay_ms: float = 20.0
     corrupt: float = 0.0
     corrupt_bytes: int = 1
+    outages: tuple = ()  # ((start_s, duration_s), ...) of vehicle time in which every datagram is dropped
 
     def __post_init__(self):
+        for w in self.outages:
+            if not (len(w) == 2 and all(isinstance(x, (int, float)) and math.isfinite(x) for x in w)
+                    and w[0] >= 0.0 and w[1] > 0.0):
+                raise ValueError(f"an outage is (start_s >= 0, duration_s > 0), got {w!r}")
         for name in ("loss", "duplicate", "reorder", "corrupt"):
             p = getattr(self, name)
             if not (isinstance(p, (int, float)) and 0.0 <= p <= 1.0):
@@ -72,7 +77,7 @@ class LinkFaultSpec:
     @property
     def active(self) -> bool:
         return bool(self.loss or self.latency_ms or self.jitter_ms or self.duplicate or self.reorder
-                    or self.corrupt)
+                    or self.corrupt or self.outages)
 
 
 @dataclass
@@ -83,6 +88,7 @@ class ChannelCounts:
     reordered: int = 0
     corrupted: int = 0
     delivered: int = 0
+    outage: int = 0  # of the dropped, those dropped by an outage window
 
 
 class FaultChannel:
@@ -101,6 +107,11 @@ class FaultChannel:
         u_loss, u_corrupt, u_dup, u_reorder, u_jit = r(), r(), r(), r(), r()
         c = self.counts
         c.offered += 1
+        for t0, dur in s.outages:
+            if t0 <= now < t0 + dur:
+                c.dropped += 1
+                c.outage += 1
+                return []
         if u_loss < s.loss:
             c.dropped += 1
             return []

@@ -196,27 +196,14 @@ def test_sigint_mid_flight_hands_back_to_a_px4_mode(tmp_path):
         mock.stop()
 
 
-class _Outage:
-    """A link fault channel (sitl_mock.link_faults.FaultChannel's interface) that drops every datagram in a
-    window of vehicle time."""
-
-    def __init__(self, t0, t1):
-        self.t0, self.t1 = t0, t1
-        self.dropped = 0
-
-    def process(self, data, now):
-        if self.t0 <= now < self.t1:
-            self.dropped += 1
-            return []
-        return [(now, data)]
-
-
 def test_two_second_link_outage_fails_safe_and_lands(tmp_path):
+    from sitl_mock.link_faults import LinkFaultSpec, LinkFaults
+
     sc = load_scenario(PAPER)
-    mock = start_in_thread(sc.vehicle, personality="px4", lockstep=True)
+    window = LinkFaultSpec(outages=((12.0, 2.0),))  # `sitl-mock --outage 12:2`: while transferring, 2.5 m up
+    mock = start_in_thread(sc.vehicle, personality="px4", lockstep=True,
+                           link_faults=LinkFaults(up=window, down=window))
     srv = mock.server
-    up, down = _Outage(12.0, 14.0), _Outage(12.0, 14.0)  # while climbing/transferring, 2.5 m up
-    srv.links[0].up, srv.links[0].down = up, down
     try:
         res = fly(FlyOptions(config=PAPER, mission=FIRST, lockstep=True, connect=mock.url, run_dir=str(tmp_path),
                              plots=False, progress=False))
@@ -224,7 +211,7 @@ def test_two_second_link_outage_fails_safe_and_lands(tmp_path):
         mock.stop()
     m = res.metrics
     f = m["fly"]
-    assert down.dropped >= 400  # 2 s of 250 Hz state (in lockstep the app, without state, sends nothing)
+    assert srv.links[0].down.counts.outage >= 400  # 2 s of 250 Hz state (the app, without state, sends nothing)
     assert not m["ok"] and f["outcome"] == "failsafe"
     # seen as a 2 s gap in the state, and as PX4 leaving OFFBOARD (its failsafe) -- whichever came first
     kinds = {x["kind"]: x["detail"] for x in f["faults"]}

@@ -39,6 +39,8 @@ def test_duration_run_exits_0_and_writes_a_readable_tlog(tmp_path):
 @pytest.mark.parametrize("args, flag", [
     (["--loss-down", "1.5"], "--loss-down"),
     (["--speed", "0"], "--speed"),
+    (["--outage", "12"], "--outage"),
+    (["--outage", "12:0"], "--outage"),
     (["--motor-loss", "1:7:0.5"], "--motor-loss"),
     (["--link", "tcp://1.2.3.4:5"], "--link"),
     (["--param", "COM_OF_LOSS_T=fast"], "--param"),

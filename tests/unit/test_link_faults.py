@@ -80,3 +80,14 @@ def test_tlog_records_round_trip(tmp_path):
     recs = read_tlog(tmp_path / "a.tlog")
     assert [f for _, f in recs] == frames
     assert [t for t, _ in recs] == [1700000000.25, 1700000000.5]
+
+
+def test_outage_window_drops_everything_and_only_inside_it():
+    from sitl_mock.link_faults import FaultChannel, LinkFaultSpec
+
+    ch = FaultChannel(LinkFaultSpec(outages=((1.0, 2.0),)), seed=0)
+    got = [bool(ch.process(b"x", t)) for t in (0.5, 0.99, 1.0, 2.0, 2.999, 3.0, 4.0)]
+    assert got == [True, True, False, False, False, True, True]
+    assert ch.counts.outage == 3 and ch.counts.dropped == 3
+    with pytest.raises(ValueError, match="outage"):
+        LinkFaultSpec(outages=((1.0, 0.0),))
