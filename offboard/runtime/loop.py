@@ -33,7 +33,7 @@ from offboard.runtime.safety import Fault, SafetyLimits, check_envelope, check_s
 from offboard.math.rotations import quat_from_axis_angle, quat_mul
 from offboard.state import Reference, VehicleState
 
-IDLE, FLY, KEEPALIVE, SILENT = "idle", "fly", "keepalive", "silent"
+IDLE, FLY, HOLD, KEEPALIVE, SILENT = "idle", "fly", "hold", "keepalive", "silent"
 
 # one log row per FLY step: t, t_plan, segment index, state (13), p_ref (3), yaw_ref, e_true (3), record,
 # normalized thrust, state age, latency, clamped
@@ -192,6 +192,12 @@ class ControlLoop:
         self.mode = FLY
         return self.plan_id
 
+    def hold(self) -> None:
+        """While the autopilot takes over (hand-back requested, not yet confirmed): stop the controller -- no
+        adaptation on a vehicle the autopilot is about to fly -- and stream zero rates with the last thrust,
+        which holds the (near-level, hovering) attitude of the hand-back point for the transition."""
+        self.mode = HOLD
+
     def keepalive(self) -> None:
         """After the hand-back: in lockstep keep answering each state with the last setpoint (the mock waits
         for one; the autopilot ignores it outside OFFBOARD/GUIDED); in real time send nothing."""
@@ -308,6 +314,8 @@ class ControlLoop:
                 sent = self._fly_step(t, now, state, rx)
         elif self.mode == IDLE:  # needs no state
             sent = self._send(np.zeros(3), 0.0)
+        elif self.mode == HOLD:
+            sent = self._send(np.zeros(3), self.last_thrust_n)
         elif self.mode == KEEPALIVE and self.lockstep:
             sent = self._send(self.last_rates, self.last_thrust_n)
         if sent:
@@ -391,6 +399,6 @@ class ControlLoop:
         return self._buf[:self._n].copy()
 
 
-__all__ = ["ControlLoop", "LoopStats", "IDLE", "FLY", "KEEPALIVE", "SILENT", "ROW_LEN", "COL_T", "COL_TPLAN",
+__all__ = ["ControlLoop", "LoopStats", "IDLE", "FLY", "HOLD", "KEEPALIVE", "SILENT", "ROW_LEN", "COL_T", "COL_TPLAN",
            "COL_SEG", "COL_STATE", "COL_PREF", "COL_YAWREF", "COL_ETRUE", "COL_REC", "COL_U", "COL_AGE",
            "COL_LAT", "COL_CLAMP", "COL_PLAN"]

@@ -398,7 +398,16 @@ class FlightSequence:
         self._enter("handback")
         mode = self.vehicle.profile.handback[how]
         self.say(f"{why}: handing back ({mode})")
-        await self._request_mode(mode, self.opt.handback_tries, interruptible=False)
+        held = self.loop.mode == "fly"
+        if held:
+            self.loop.hold()
+        try:
+            await self._request_mode(mode, self.opt.handback_tries, interruptible=False)
+        except SequenceError:
+            if held and self.vehicle.state is not None:  # refused: we are still the ones flying it
+                st = self.vehicle.state
+                self.loop.fly(Hover(st.p.copy(), float(quat_to_euler(st.q)[2])), reset=False)
+            raise
         self.handed_back_to = mode
         self._in_flight = False
         self.loop.keepalive()

@@ -234,3 +234,24 @@ def test_loop_reports_fly_mode_and_segment():
     loop._step(time.monotonic())
     assert loop.mode == FLY and loop.segment == "mission" and pid == 1
     assert loop.log_array()[0, -1] == 1  # the plan id column
+
+
+def test_hold_mode_streams_zero_rates_with_the_last_thrust_and_does_not_run_the_controller():
+    """During the hand-back transition the controller must not keep adapting on a vehicle the autopilot is
+    taking over (seen before: m_hat winding from 3.5 to 4.6 kg while AUTO.LAND descended)."""
+    veh = FakeVehicle()
+    ctl = SlowController(cost_s=0.0)
+    loop = ControlLoop(veh, ctl, TM, SafetyLimits(), rate_hz=250.0)
+    loop.fly(Hover([0, 0, -2]))
+    calls = []
+    ctl.update = lambda t, st, ref, _u=ctl.update: calls.append(t) or _u(t, st, ref)
+    veh.state_rx = veh.clock()
+    loop._step(loop.now())
+    assert len(calls) == 1 and loop.last_thrust_n == pytest.approx(20.0)
+    loop.hold()
+    for _ in range(5):
+        veh.state_rx = veh.clock()
+        loop._step(loop.now())
+    assert len(calls) == 1  # the controller did not run
+    _, rates, thrust_n = veh.sent[-1]
+    assert len(veh.sent) == 6 and np.all(rates == 0.0) and thrust_n == pytest.approx(20.0)
