@@ -842,6 +842,9 @@ class MockServer:
         self._loop = loop
         self._stop_req = asyncio.Event()
         try:
+            from sitl_mock.warmup import warm_up
+
+            warm_up(self.vehicle_params, self.config.personality)  # no JIT compile once the clock runs
             await self._open()
         except BaseException as e:
             self._start_error = e

@@ -43,7 +43,7 @@ from offboard.runtime.plan import build_plan
 from offboard.runtime.safety import SafetyLimits
 from offboard.runtime.sequence import FlightSequence, SequenceOptions
 from offboard.scenario import load_scenario
-from offboard.state import Reference
+from offboard.state import Reference, VehicleState
 from offboard.trajectory import Trajectory, join_section, make_trajectory
 
 log = logging.getLogger("offboard.fly")
@@ -246,6 +246,14 @@ def _status_line(seq: FlightSequence, loop: ControlLoop, vehicle) -> str:
             f"m_hat {loop.m_hat:5.2f} kg  {mode} {'armed' if vehicle.armed else 'disarmed'}")
 
 
+def warm_up_controller(ctl) -> None:
+    """One throwaway update so that numba compiles the controller's kernel now, not at the first control step
+    of a flight (a first-run compile takes seconds: on a vehicle that would be seconds without setpoints)."""
+    st = VehicleState.make(p=(0.0, 0.0, -1.0))
+    ctl.update(0.0, st, Reference.hover((0.0, 0.0, -1.0)))
+    ctl.reset(st)
+
+
 async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightResult:
     sc = load_fly_scenario(opts)
     mission = load_mission(opts.mission, sc, opts.duration_s)
@@ -272,6 +280,7 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
 
     tlog = TlogWriter(run_dir / "flight.tlog")
     ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
+    warm_up_controller(ctl)
     lim = sc.setup.limits
     tm = sc.thrust_model
     limits = SafetyLimits(stale_s=opts.stale_ms * 1e-3, fence_radius_m=opts.fence_radius_m, ceiling_m=opts.ceiling_m,
