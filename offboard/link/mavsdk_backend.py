@@ -28,7 +28,7 @@ from offboard.control.thrust_model import ThrustModel
 from offboard.link.frames import from_mavlink_quat
 from offboard.link.profiles import PX4
 from offboard.link.transport import LinkStats
-from offboard.link.vehicle import MAV_RESULT_NAMES, LinkTimeout, StatusText, TimesyncStats
+from offboard.link.vehicle import MAV_RESULT_NAMES, LinkTimeout, StatusText, TimesyncStats, VehicleEvents
 from offboard.state import VehicleState
 
 _MODES = {"READY": "AUTO.READY", "TAKEOFF": "AUTO.TAKEOFF", "HOLD": "AUTO.LOITER", "MISSION": "AUTO.MISSION",
@@ -47,7 +47,7 @@ class _Source:
         self.rejected: dict = {}
 
 
-class MavsdkVehicle:
+class MavsdkVehicle(VehicleEvents):
     """A PX4 vehicle through MAVSDK (see the module docstring)."""
 
     backend = "mavsdk"
@@ -205,18 +205,6 @@ class MavsdkVehicle:
     @property
     def state_rx(self) -> float:
         return self._state_rx
-
-    @property
-    def on_ground(self):
-        return None if self.landed_state is None else self.landed_state == 1
-
-    async def changed(self, timeout: float) -> None:
-        ev = self._changed
-        ev.clear()
-        try:
-            await asyncio.wait_for(ev.wait(), timeout)
-        except asyncio.TimeoutError:
-            pass
 
     def send_setpoint(self, rates, thrust_n: float, thrust_model: ThrustModel) -> bool:
         if not hasattr(self, "off"):

@@ -81,7 +81,29 @@ class TimesyncStats:
     offset_s: float | None = None  # vehicle time - our clock (filtered)
 
 
-class MavlinkVehicle:
+class VehicleEvents:
+    """What every vehicle backend shares: the landed state and a wake-up on any received message.
+    Subclasses set ``landed_state`` (MAV_LANDED_STATE or None) and ``_changed`` (an asyncio.Event they set)."""
+
+    landed_state: int | None = None
+
+    @property
+    def on_ground(self) -> bool | None:
+        if self.landed_state is None:
+            return None
+        return self.landed_state == MAV_LANDED_STATE_ON_GROUND
+
+    async def changed(self, timeout: float) -> None:
+        """Return when anything was received (or after `timeout` wall seconds)."""
+        ev = self._changed
+        ev.clear()
+        try:
+            await asyncio.wait_for(ev.wait(), timeout)
+        except asyncio.TimeoutError:
+            pass
+
+
+class MavlinkVehicle(VehicleEvents):
     """One autopilot over MAVLink (see the module docstring).
 
     url: the link (``udpin://``, ``udpout://``, ``tcp://``, ``serial://``); clock: our clock (monotonic);
@@ -247,20 +269,6 @@ class MavlinkVehicle:
     def state_rx(self) -> float:
         return self.assembler.latest_rx
 
-    @property
-    def on_ground(self) -> bool | None:
-        if self.landed_state is None:
-            return None
-        return self.landed_state == MAV_LANDED_STATE_ON_GROUND
-
-    async def changed(self, timeout: float) -> None:
-        """Return when anything was received (or after `timeout` wall seconds)."""
-        ev = self._changed
-        ev.clear()
-        try:
-            await asyncio.wait_for(ev.wait(), timeout)
-        except asyncio.TimeoutError:
-            pass
 
     # -- sending -------------------------------------------------------------------------------------------
     def time_boot_ms(self) -> int:
