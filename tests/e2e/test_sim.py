@@ -57,3 +57,16 @@ def test_divergence_is_reported_not_hidden():
     m = simulate(sc).metrics
     assert not m["ok"] and "ground impact" in m["failure"]
     assert m["settling_time_s"] is None and m["max_error_after_settle_m"] is None
+
+
+def test_a_wrong_thrust_model_is_absorbed_by_the_mass_estimate():
+    """The thrust model believes 110 N at full throttle where the motors give 100 N: every newton commanded
+    arrives as 100/110 N, so m_hat settles near 3.5 * 110/100 kg and the tracking is unchanged."""
+    from offboard.control.thrust_model import ThrustModel
+
+    sc = load_scenario(ROOT / "configs/paper_realistic.yaml")
+    good = simulate(sc).metrics
+    bad = simulate(replace(sc, thrust_model=ThrustModel(110.0))).metrics
+    assert bad["ok"] and bad["mass_estimate"] == pytest.approx(3.5 * 1.1, rel=0.03)
+    assert bad["max_error_after_settle_m"] < 0.05
+    assert bad["max_error_after_settle_m"] < 1.5 * good["max_error_after_settle_m"]
