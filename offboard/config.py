@@ -123,13 +123,17 @@ class Section:
         return v
 
 
-def load_yaml(path: str | Path) -> Section:
-    """Read a YAML file into a :class:`Section`; syntax errors become ConfigError with the line."""
-    p = Path(path)
+def read_text(path: str | Path) -> str:
+    """A config or mission file's text; an unreadable file is a ConfigError naming it."""
     try:
-        text = p.read_text()
+        return Path(path).read_text()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
+
+
+def load_yaml(path: str | Path) -> Section:
+    """Read a YAML file into a :class:`Section`; syntax errors become ConfigError with the line."""
+    text = read_text(path)
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
