@@ -36,6 +36,7 @@ from numba import njit
 
 from offboard.config import Section
 from offboard.control.base import Command, Controller, ControllerSetup
+from offboard.control.record import write_status
 from offboard.control.saturation import clamp_body_rates, clamp_each
 from offboard.control.thrust_attitude import force_to_attitude, jet_clip_norm, limit_force
 from offboard.math.projection import projected_step
@@ -197,7 +198,7 @@ def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
     rate_sat = clamp_body_rates(rates, lim[3], lim[4], lim[5])
     torque_sat = clamp_each(M, lim, 6)
 
-    out[27:31] = est  # the estimates this update used (before the adaptation step below)
+    m_used, I_used = est[0], est[1:4].copy()  # the estimates this update uses (before the adaptation step)
 
     # ---- adaptation (A4, A11), frozen while any output saturates
     inner_sat = torque_sat if torque_mode else rate_sat
@@ -226,14 +227,9 @@ def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
     out[11:14] = e
     out[14:17] = S
     out[17:20] = X
-    out[20:24] = qe
-    out[24:27] = Fl
-    out[31] = thrust_sat
-    out[32] = tilt_sat
-    out[33] = rate_sat
-    out[34] = torque_sat
-    out[35] = adapting_m or adapting_I
-    out[36] = np.nan  # the Lyapunov function needs the true m and I: computed by tests, not here
+    # the Lyapunov function needs the true m and I: computed by tests, not here
+    write_status(out, qe, Fl, m_used, I_used, thrust_sat, tilt_sat, rate_sat, torque_sat,
+                 adapting_m or adapting_I, np.nan)
     out[37:40] = wd
     out[40:43] = dwd
     out[43:46] = beta

@@ -53,6 +53,7 @@ from numba import njit
 
 from offboard.config import Section
 from offboard.control.base import Command, Controller, ControllerSetup
+from offboard.control.record import write_status
 from offboard.control.saturation import clamp_body_rates, clamp_each
 from offboard.control.thrust_attitude import force_to_attitude, limit_force
 from offboard.math.small import mtv3
@@ -199,16 +200,7 @@ def _backstepping_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, tor
     out[4:7] = M  # clamped only in torque mode
     out[7:11] = qd
     out[11:14] = e
-    out[20:24] = qe
-    out[24:27] = Fl
-    out[27] = m
-    out[28:31] = I
-    out[31] = thrust_sat
-    out[32] = tilt_sat
-    out[33] = rate_sat
-    out[34] = torque_sat
-    out[35] = 0.0  # adapting: never
-    out[36] = V
+    write_status(out, qe, Fl, m, I, thrust_sat, tilt_sat, rate_sat, torque_sat, False, V)  # never adapts
     return out
 
 

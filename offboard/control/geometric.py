@@ -38,6 +38,7 @@ from numba import njit
 
 from offboard.config import Section
 from offboard.control.base import Command, Controller, ControllerSetup
+from offboard.control.record import write_status
 from offboard.control.saturation import clamp_body_rates, clamp_each, clamp_scalar
 from offboard.control.thrust_attitude import force_to_attitude, limit_force
 from offboard.math.small import dot3, mtv3
@@ -173,16 +174,7 @@ def _geometric_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque
     for i in range(3):
         out[14 + i] = ev[i] + (k_x / k_v) * ex[i]
     out[17:20] = X
-    out[20:24] = qe
-    out[24:27] = Fl
-    out[27] = m
-    out[28:31] = J
-    out[31] = thrust_sat
-    out[32] = tilt_sat
-    out[33] = rate_sat
-    out[34] = torque_sat
-    out[35] = 0.0  # adapting: never
-    out[36] = np.nan  # no Lyapunov value reported
+    write_status(out, qe, Fl, m, J, thrust_sat, tilt_sat, rate_sat, torque_sat, False, np.nan)  # never adapts
     return out
 
 

@@ -40,6 +40,7 @@ from numba import njit
 
 from offboard.config import Section
 from offboard.control.base import Command, Controller, ControllerSetup
+from offboard.control.record import write_status
 from offboard.control.saturation import clamp_body_rates, clamp_scalar
 from offboard.control.thrust_attitude import force_to_attitude
 from offboard.math.small import mtv3
@@ -173,16 +174,7 @@ def _pid_kernel(p, v, q, w, rp, rv, ra, rj, rs, yaw3, xs, par, lim, torque_mode,
     for i in range(3):
         out[14 + i] = v[i] - rv[i] + par[i] * e[i]
         out[17 + i] = w[i] - rates[i]
-    out[20:24] = qe
-    out[24:27] = Fl
-    out[27] = m
-    out[28:31] = I
-    out[31] = thrust_sat
-    out[32] = tilt_sat
-    out[33] = rate_sat
-    out[34] = torque_sat
-    out[35] = 0.0  # adapting: never
-    out[36] = np.nan  # no Lyapunov value reported
+    write_status(out, qe, Fl, m, I, thrust_sat, tilt_sat, rate_sat, torque_sat, False, np.nan)  # never adapts
     return out
 
 

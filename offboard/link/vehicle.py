@@ -311,23 +311,29 @@ class MavlinkVehicle(VehicleEvents):
         return mavlink2.MAVLink_command_long_message(self.target_system or 0, self.target_component, command,
                                                      confirmation, *p[:7])
 
-    async def command(self, command: int, *params, timeout: float = 1.0, resends: int = 2) -> int:
-        """COMMAND_LONG and its COMMAND_ACK result (MAV_RESULT); resent (confirmation + 1) when no ACK comes
-        within `timeout` wall seconds; LinkTimeout after 1 + resends tries."""
-        if self.target_system is None:
-            raise LinkTimeout("no autopilot found yet")
+    async def _request(self, pending: dict, key, make_msg, timeout: float, resends: int, what: str):
+        """Send make_msg(attempt), await the future the receive path resolves under pending[key]; resend on
+        timeout; LinkTimeout(what) after 1 + resends tries."""
         for attempt in range(resends + 1):
             fut = self._loop.create_future()
-            self._acks[command] = fut
-            self.conn.send(self._command_msg(command, params, attempt))
+            pending[key] = fut
+            self.conn.send(make_msg(attempt))
             try:
                 return await asyncio.wait_for(fut, timeout)
             except asyncio.TimeoutError:
                 continue
             finally:
-                if self._acks.get(command) is fut:
-                    del self._acks[command]
-        raise LinkTimeout(f"no COMMAND_ACK for command {command} after {resends + 1} tries")
+                if pending.get(key) is fut:
+                    del pending[key]
+        raise LinkTimeout(f"{what} after {resends + 1} tries")
+
+    async def command(self, command: int, *params, timeout: float = 1.0, resends: int = 2) -> int:
+        """COMMAND_LONG and its COMMAND_ACK result (MAV_RESULT); resent (confirmation + 1) when no ACK comes
+        within `timeout` wall seconds; LinkTimeout after 1 + resends tries."""
+        if self.target_system is None:
+            raise LinkTimeout("no autopilot found yet")
+        return await self._request(self._acks, command, lambda a: self._command_msg(command, params, a), timeout,
+                                   resends, f"no COMMAND_ACK for command {command}")
 
     def send_command_nowait(self, command: int, *params) -> None:
         """Fire-and-forget COMMAND_LONG (used for a last-ditch hand-back)."""
@@ -352,36 +358,16 @@ class MavlinkVehicle(VehicleEvents):
         return await self.command(MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), interval, **kw)
 
     async def get_param(self, name: str, *, timeout: float = 1.0, resends: int = 2) -> float:
-        for _ in range(resends + 1):
-            fut = self._loop.create_future()
-            self._params[name] = fut
-            self.conn.send(mavlink2.MAVLink_param_request_read_message(
-                self.target_system or 0, self.target_component, name.encode(), -1))
-            try:
-                return await asyncio.wait_for(fut, timeout)
-            except asyncio.TimeoutError:
-                continue
-            finally:
-                if self._params.get(name) is fut:
-                    del self._params[name]
-        raise LinkTimeout(f"parameter {name}: no PARAM_VALUE after {resends + 1} requests")
+        return await self._request(self._params, name, lambda a: mavlink2.MAVLink_param_request_read_message(
+            self.target_system or 0, self.target_component, name.encode(), -1), timeout, resends,
+            f"parameter {name}: no PARAM_VALUE")
 
     async def set_param(self, name: str, value: float, *, param_type: int = mavlink2.MAV_PARAM_TYPE_INT32,
                         timeout: float = 1.0, resends: int = 2) -> float:
         """PARAM_SET and the PARAM_VALUE echo (the value the autopilot now holds)."""
-        for _ in range(resends + 1):
-            fut = self._loop.create_future()
-            self._params[name] = fut
-            self.conn.send(mavlink2.MAVLink_param_set_message(
-                self.target_system or 0, self.target_component, name.encode(), float(value), param_type))
-            try:
-                return await asyncio.wait_for(fut, timeout)
-            except asyncio.TimeoutError:
-                continue
-            finally:
-                if self._params.get(name) is fut:
-                    del self._params[name]
-        raise LinkTimeout(f"parameter {name}: no PARAM_VALUE after setting it {resends + 1} times")
+        return await self._request(self._params, name, lambda a: mavlink2.MAVLink_param_set_message(
+            self.target_system or 0, self.target_component, name.encode(), float(value), param_type), timeout,
+            resends, f"parameter {name}: no PARAM_VALUE after setting it")
 
     def result_name(self, result: int) -> str:
         return MAV_RESULT_NAMES.get(int(result), str(result))

@@ -1,0 +1,20 @@
+"""Filling the diagnostics record (layout in offboard/control/base.py, REC_*) from inside the kernels."""
+
+from __future__ import annotations
+
+from numba import njit
+
+
+@njit(cache=True)
+def write_status(out, q_err, F, m_hat, I_hat, thrust_sat, tilt_sat, rate_sat, torque_sat, adapting, lyapunov):
+    """out[20:37]: q_err, F, m_hat, I_hat, the four saturation flags, adapting and the Lyapunov value."""
+    out[20:24] = q_err
+    out[24:27] = F
+    out[27] = m_hat
+    out[28:31] = I_hat
+    out[31] = thrust_sat
+    out[32] = tilt_sat
+    out[33] = rate_sat
+    out[34] = torque_sat
+    out[35] = adapting
+    out[36] = lyapunov
