@@ -92,8 +92,16 @@ def test_paper_mission_px4_lockstep_from_the_ground_to_a_disarmed_landing(tmp_pa
         assert col in header
 
 
+def _ardupilot_slow_ekf(vehicle, sysid, compid, params):
+    """ArduPilot whose EKF needs 20 s of vehicle time for a position: long enough that the first arming attempt
+    always precedes it, whatever the machine's speed (with the default 5 s, a slow start could arm after it)."""
+    from sitl_mock.autopilot.ardupilot import ArduPilotAutopilot
+
+    return ArduPilotAutopilot(vehicle, sysid=sysid, compid=compid, params=dict(params), position_ready_s=20.0)
+
+
 def test_paper_mission_ardupilot_lockstep_sets_guid_options_waits_for_the_ekf_and_lands(tmp_path):
-    res = _lockstep(tmp_path, "ap", personality="ardupilot")
+    res = _lockstep(tmp_path, "ap", personality="ardupilot", mock_kw={"autopilot_factory": _ardupilot_slow_ekf})
     _assert_landed_disarmed(res, "LAND")
     m = res.metrics
     assert m["max_error_after_settle_m"] <= 0.05
