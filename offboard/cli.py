@@ -1,7 +1,7 @@
 """The `offboard` command line.
 
     offboard sim --config configs/paper_realistic.yaml [--controller asmc|smc|pid|backstepping|geometric]
-                 [--disturbance none|paper] [--duration S] [--json] [--csv FILE]
+                 [--disturbance none|paper] [--mission FILE] [--duration S] [--json] [--csv FILE]
     offboard fly [--connect URL] [--personality px4|ardupilot] [--config SCENARIO] [--mission FILE]
                  [--controller NAME] [--rate HZ] [--lockstep] [--json] ...
 """
@@ -54,10 +54,14 @@ def print_table(m: dict, out=sys.stdout) -> None:
 
 def cmd_sim(args) -> int:
     from offboard.scenario import load_scenario
-    from offboard.sim import simulate
+    from offboard.sim import simulate, with_mission
 
     sc = load_scenario(args.config).with_overrides(
-        controller=args.controller, disturbance=args.disturbance, duration_s=args.duration)
+        controller=args.controller, disturbance=args.disturbance,
+        duration_s=None if args.mission else args.duration)
+    if args.mission:
+        sc = with_mission(sc, args.mission, args.duration)
+        print_mission_notes(sc.mission_file)
     res = simulate(sc)
     if args.csv:
         from offboard.runtime.csvlog import write_log_csv
@@ -68,6 +72,16 @@ def cmd_sim(args) -> int:
     else:
         print_table(res.metrics)
     return 0 if res.metrics["ok"] else 1
+
+
+def print_mission_notes(mf, out=None) -> None:
+    """What a mission file says that is not flown as written: skipped items (by index) and warnings."""
+    out = out or sys.stderr
+    for it in mf.skipped:
+        print(f"offboard: mission {mf.name}: item {it.index} (MAV_CMD {it.command}) not flown: {it.reason}",
+              file=out)
+    for w in mf.warnings:
+        print(f"offboard: mission {mf.name}: {w}", file=out)
 
 
 def cmd_fly(args) -> int:
@@ -115,6 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--config", required=True, help="scenario YAML, e.g. configs/paper_realistic.yaml")
     sp.add_argument("--controller", choices=list(CONTROLLERS), help="override the scenario's controller")
     sp.add_argument("--disturbance", choices=list(DISTURBANCES), help="override: the paper's d(t) or none")
+    sp.add_argument("--mission", help="fly this mission file instead of the scenario's: our YAML, a "
+                    "QGroundControl .plan, a QGC WPL 110 file or a MAVSDK offboard_from_csv CSV (planned from the "
+                    "initial state like `offboard fly` plans it; home = the ground below the start)")
     sp.add_argument("--duration", type=float, help="override the duration [s]")
     sp.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     sp.add_argument("--csv", help="write the per-step log (state, reference, internals) to this CSV file")
@@ -132,8 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the bundled mock's autopilot (without --connect)")
     fp.add_argument("--config", help="scenario YAML: vehicle (for the mock), controller, thrust model, mission "
                     "(default configs/paper_realistic.yaml with the first-flight mission)")
-    fp.add_argument("--mission", help="mission YAML (default configs/missions/first_flight.yaml, or the "
-                    "scenario's own mission when --config is given)")
+    fp.add_argument("--mission", help="mission file: our YAML, a QGroundControl .plan, a QGC WPL 110 file or "
+                    "a MAVSDK offboard_from_csv CSV (default configs/missions/first_flight.yaml, or the scenario's "
+                    "own mission when --config is given); a NAV_LAND / RTL end is handed to the autopilot")
     fp.add_argument("--scenario-mission", action="store_true", help="fly the scenario's own mission")
     fp.add_argument("--controller", choices=list(CONTROLLERS), help="override the scenario's controller")
     fp.add_argument("--rate", type=_positive, help="control rate [Hz] (default: the scenario's, 250)")
@@ -162,6 +180,16 @@ def build_parser() -> argparse.ArgumentParser:
     fp.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     fp.add_argument("-q", "--quiet", action="store_true", help="no live progress")
     fp.set_defaults(func=cmd_fly)
+
+    from offboard.replay.cli import add_parser as add_replay_parser
+
+    add_replay_parser(sub)
+    from offboard.report.cli import add_parser as add_report_parser
+
+    add_report_parser(sub)
+    from offboard.campaign.cli import add_parser as add_campaign_parser
+
+    add_campaign_parser(sub)
     return ap
 
 

@@ -7,12 +7,16 @@ simulation setup.  See configs/paper.yaml for a commented example.
                  gains: {asmc: {...}, smc: {...}, pid: {...}, backstepping: {...}, geometric: {...}}}
     thrust_model: {max_thrust_n: 100}           # needed for output: rates (N -> normalized at the boundary)
     mission: {trajectory: {type: paper, join: {time_s: 4}}}   # join: optional, see offboard/trajectory
+             # optional: max_speed_m_s: 3, max_acc_m_s2: 2 -- the limits waypoint paths from mission files
+             # (.plan, WPL) are planned within (offboard sim/fly --mission)
     initial_state: {position_m: [1, 3, 2], velocity_m_s: [0, 0, 0], attitude_xyzw: [0, 0, 0, 1],
                     body_rates_rad_s: [0, 0, 0]}
     sim: {duration_s: 20, disturbance: none, seed: 0,
           wind: {mean_m_s: [2, 0, 0], gust_std_m_s: [1, 1, 0.3], gust_time_constant_s: 2},      # optional
           sensor_noise: {position_std_m: 0.01, velocity_std_m_s: 0.02, attitude_std_rad: 0.002,  # optional
-                         gyro_std_rad_s: 0.005, gyro_bias_rad_s: [0, 0, 0]}}
+                         gyro_std_rad_s: 0.005, gyro_bias_rad_s: [0, 0, 0]},
+          disturbance_scale: 1.0,                     # optional: multiplies the paper's d(t)
+          payload_drop: {time_s: 10, mass_kg: 0.5}}   # optional: the true mass drops by mass_kg at time_s
 """
 
 from __future__ import annotations
@@ -50,6 +54,18 @@ class Scenario:
     wind: dict | None = None  # keyword arguments of sitl_mock.plant.Wind
     sensor_noise: dict | None = None  # keyword arguments of sitl_mock.plant.SensorNoise
     extra: dict = field(default_factory=dict)
+    mission_limits: tuple = (3.0, 2.0)  # (max speed [m/s], max acceleration [m/s^2]) for planned waypoint paths
+    mission_file: object = None  # offboard.mission.MissionFile flown instead of `mission` (offboard sim --mission)
+    disturbance_scale: float = 1.0  # multiplies every amplitude of the paper's d(t)
+    payload_drop: dict | None = None  # {"time_s", "mass_kg"}: the true mass drops by mass_kg at time_s
+
+    def with_mission(self, path) -> "Scenario":
+        """This scenario flying the mission file at ``path`` (any format offboard.mission reads), planned within
+        ``mission_limits``; the duration becomes the plan's (see offboard/sim.py) unless set afterwards."""
+        from offboard.mission import load_mission
+
+        mf = load_mission(path, max_speed_m_s=self.mission_limits[0], max_acc_m_s2=self.mission_limits[1])
+        return replace(self, mission_file=mf)
 
     def with_overrides(self, *, controller=None, disturbance=None, duration_s=None, seed=None) -> "Scenario":
         kw = {}
@@ -101,6 +117,14 @@ def _sensor_noise(sec: Section) -> dict:
             "gyro_bias_rad_s": tuple(sec.vector("gyro_bias_rad_s", 3, [0.0] * 3))}
 
 
+def _payload_drop(sec: Section, mass_kg: float) -> dict:
+    sec.check_keys({"time_s", "mass_kg"})
+    out = {"time_s": sec.number("time_s", lo=0.0), "mass_kg": sec.positive("mass_kg")}
+    if not out["mass_kg"] < mass_kg:
+        raise sec.error("mass_kg", f"must be < the vehicle's mass ({mass_kg} kg), got {out['mass_kg']}")
+    return out
+
+
 def scenario_from_section(top: Section, base_dir: Path) -> Scenario:
     top.check_keys({"name", "description", "vehicle", "controller", "thrust_model", "mission", "initial_state",
                     "sim"})
@@ -123,7 +147,8 @@ def scenario_from_section(top: Section, base_dir: Path) -> Scenario:
         if tm is None:
             raise top.error("thrust_model", "missing: output 'rates' sends normalized thrust, which needs a model")
     mission = top.section("mission")
-    mission.check_keys({"trajectory"})
+    mission.check_keys({"trajectory", "max_speed_m_s", "max_acc_m_s2"})
+    mission_limits = (mission.positive("max_speed_m_s", 3.0), mission.positive("max_acc_m_s2", 2.0))
     tsec = mission.section("trajectory")
     make_trajectory(tsec)  # validate now: a broken mission must fail before anything flies
     join_section(tsec)
@@ -131,7 +156,8 @@ def scenario_from_section(top: Section, base_dir: Path) -> Scenario:
         make_controller(name, setup, gains.get(name))  # validates the gains (unknown keys, ranges)
     init = _initial_state(top.section("initial_state", {}))
     sim = top.section("sim", {})
-    sim.check_keys({"duration_s", "disturbance", "seed", "wind", "sensor_noise"})
+    sim.check_keys({"duration_s", "disturbance", "seed", "wind", "sensor_noise", "disturbance_scale",
+                    "payload_drop"})
     return Scenario(
         name=top.string("name", Path(top.source).stem),
         source=top.source,
@@ -147,6 +173,9 @@ def scenario_from_section(top: Section, base_dir: Path) -> Scenario:
         seed=int(sim.number("seed", 0)),
         wind=_wind(sim.section("wind")) if sim.has("wind") else None,
         sensor_noise=_sensor_noise(sim.section("sensor_noise")) if sim.has("sensor_noise") else None,
+        mission_limits=mission_limits,
+        disturbance_scale=sim.number("disturbance_scale", 1.0, lo=0.0),
+        payload_drop=_payload_drop(sim.section("payload_drop"), vehicle.mass_kg) if sim.has("payload_drop") else None,
     )
 
 

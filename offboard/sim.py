@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -22,7 +22,7 @@ from offboard.metrics import tracking_metrics
 from offboard.scenario import Scenario
 from offboard.state import VehicleState
 from offboard.math.rotations import quat_to_euler
-from offboard.trajectory import join_section, make_trajectory, with_join
+from offboard.trajectory import Shifted, join_section, make_trajectory, with_join
 from sitl_mock.plant import SensorNoise, Wind, paper_disturbance
 from sitl_mock.vehicle import SimVehicle
 
@@ -44,8 +44,44 @@ class SimResult:
     metrics: dict
 
 
+def mission_home(sc: Scenario) -> np.ndarray:
+    """Home (the take-off point) for a ``frame: home`` mission in the simulator: the ground below the initial
+    position (the initial position itself on a vehicle without ground)."""
+    home = np.array(sc.initial.p, dtype=float)
+    if sc.vehicle.ground_z_m is not None:
+        home[2] = sc.vehicle.ground_z_m
+    return home
+
+
+def mission_plan(sc: Scenario):
+    """The flight plan of ``sc.mission_file`` from the initial state, as ``offboard fly`` plans it (climb /
+    transfer to the mission's start, settle, the mission, brake, hover; offboard/runtime/plan.py), without the
+    take-off (the simulation starts airborne) and without the return (the mission's own landing, if any, is
+    the autopilot's: the plan stops where the final descent begins)."""
+    from offboard.runtime.plan import build_plan
+
+    mf = sc.mission_file
+    traj, dur = mf.flown()
+    home = mission_home(sc)
+    if mf.frame == "home":
+        traj = Shifted(traj, home)
+    yaw0 = float(quat_to_euler(sc.initial.q)[2])
+    return build_plan(traj, dur if dur is not None else sc.duration_s, sc.initial.p, yaw0, on_ground=False,
+                      start=mf.start, join=mf.join, home=home, return_alt_m=None)
+
+
+def with_mission(sc: Scenario, path, duration_s: float | None = None) -> Scenario:
+    """``sc`` flying the mission file at ``path`` (offboard sim --mission); the duration is the plan's unless
+    ``duration_s`` [s] is given."""
+    sc = sc.with_mission(path)
+    return replace(sc, duration_s=float(duration_s) if duration_s is not None else mission_plan(sc).duration)
+
+
 def build_reference(sc: Scenario):
-    """The mission's trajectory, joined smoothly from the initial state when its section asks for it."""
+    """The mission's trajectory, joined smoothly from the initial state when its section asks for it (or the
+    plan of a mission file, :func:`mission_plan`)."""
+    if sc.mission_file is not None:
+        return mission_plan(sc)
     tsec = sc.mission.section("trajectory")
     traj = make_trajectory(tsec)
     spec = join_section(tsec)
@@ -58,6 +94,8 @@ def build_reference(sc: Scenario):
 def build_vehicle(sc: Scenario) -> SimVehicle:
     """The true vehicle with the scenario's disturbance, wind and sensor noise, all seeded by ``sc.seed``."""
     dist = paper_disturbance if sc.disturbance == "paper" else None
+    if dist is not None and sc.disturbance_scale != 1.0:
+        dist = dist.scaled(sc.disturbance_scale)
     wind = Wind(**sc.wind, seed=sc.seed) if sc.wind is not None else None
     noise = SensorNoise(**sc.sensor_noise, seed=sc.seed) if sc.sensor_noise is not None else None
     return SimVehicle(sc.vehicle, sc.initial, disturbance=dist, wind=wind, sensor_noise=noise, seed=sc.seed)
@@ -93,6 +131,8 @@ def simulate(sc: Scenario) -> SimResult:
     rec_log = np.full((n, REC_LEN), np.nan)
     tq_log = np.full((n, 3), np.nan)
     failure = None
+    drop = sc.payload_drop
+    k_drop = math.ceil(drop["time_s"] / dt - 1e-9) if drop is not None else -1  # the step the payload leaves at
     k = -1
     for k in range(n):
         t = k * dt
@@ -111,6 +151,8 @@ def simulate(sc: Scenario) -> SimResult:
         rk[0:3] = ref.p
         rk[3] = ref.yaw
         rec_log[k] = rec[:REC_LEN]
+        if k == k_drop:
+            vehicle.set_mass(vehicle.mass_kg - drop["mass_kg"])
         vehicle.advance(dt)
         tq_log[k] = plant.applied_torque_nm
         if not math.isfinite(rec[REC_THRUST]):
@@ -149,7 +191,7 @@ def simulate(sc: Scenario) -> SimResult:
         **m,
         "mass_estimate": float(log["m_hat"][-1]) if k else None,
         "inertia_estimate": [float(x) for x in log["I_hat"][-1]] if k else None,
-        "true_mass_kg": sc.vehicle.mass_kg,
+        "true_mass_kg": vehicle.mass_kg,  # at the end (after a payload drop)
         "true_inertia_kg_m2": list(sc.vehicle.inertia_kg_m2),
         "saturation_fraction": {
             name: float(np.mean(log["flags"][:, i] > 0.5)) if k else 0.0

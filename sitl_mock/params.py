@@ -17,7 +17,8 @@ Example (configs/vehicles/paper_airframe.yaml)::
       curve_factor: 0.35                     # true motor curve: thrust/max = f s^2 + (1-f) s, s = signal 0..1
     rate_loop:                               # emulated PX4 mc_rate_control (null with motors: null)
       rate_hz: 400
-      ...
+      ...                                    # tuned_inertia_kg_m2: the airframe the tune was made on (optional)
+    cog_offset_m: [0.01, 0, 0]               # optional: centre of gravity from the rotors' centre, body FRD
 """
 
 from __future__ import annotations
@@ -63,6 +64,9 @@ class RateLoopParams:
     dgyro_cutoff_hz: float = 20.0  # IMU_DGYRO_CUTOFF (D-term low-pass)
     gyro_cutoff_hz: float = 30.0  # IMU_GYRO_CUTOFF (low-pass on the rate the loop controls; 0 = off)
     thr_mdl_fac: float = 0.0  # THR_MDL_FAC: the curve PX4 *believes*; the truth is motors.curve_factor
+    # the inertia the tune was made on: a unit of normalized torque is tuned_inertia * ang_accel_per_unit N m, a
+    # fixed torque, so a heavier airframe (payload) responds slower, as on PX4; None: the vehicle's own inertia
+    tuned_inertia_kg_m2: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,7 @@ class VehicleParams:
     physics_hz: float = 1000.0
     motors: MotorParams | None = None
     rate_loop: RateLoopParams | None = None
+    cog_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # centre of gravity from the rotors' centre, FRD
 
     @property
     def ideal(self) -> bool:
@@ -99,7 +104,7 @@ def _tuple3(sec: Section, key: str, default, positive=False):
 def vehicle_from_section(sec: Section) -> VehicleParams:
     sec.check_keys(
         {"name", "mass_kg", "inertia_kg_m2", "gravity_m_s2", "drag_n_s_m", "ground_z_m", "physics_hz",
-         "motors", "rate_loop", "description"}
+         "motors", "rate_loop", "description", "cog_offset_m"}
     )
     motors = None
     if sec.has("motors"):
@@ -124,7 +129,7 @@ def vehicle_from_section(sec: Section) -> VehicleParams:
             raise sec.error("rate_loop", "needs motors (the rate loop's torque goes through the mixer)")
         r = sec.section("rate_loop")
         r.check_keys({"rate_hz", "p", "i", "d", "ff", "k", "int_lim", "ang_accel_per_unit_rad_s2",
-                      "dgyro_cutoff_hz", "gyro_cutoff_hz", "thr_mdl_fac"})
+                      "dgyro_cutoff_hz", "gyro_cutoff_hz", "thr_mdl_fac", "tuned_inertia_kg_m2"})
         dflt = RateLoopParams()
         rate = RateLoopParams(
             rate_hz=r.number("rate_hz", dflt.rate_hz, lo=50.0, hi=8000.0),
@@ -139,6 +144,8 @@ def vehicle_from_section(sec: Section) -> VehicleParams:
             dgyro_cutoff_hz=r.number("dgyro_cutoff_hz", dflt.dgyro_cutoff_hz, lo=0.0),
             gyro_cutoff_hz=r.number("gyro_cutoff_hz", dflt.gyro_cutoff_hz, lo=0.0),
             thr_mdl_fac=r.number("thr_mdl_fac", dflt.thr_mdl_fac, lo=0.0, hi=1.0),
+            tuned_inertia_kg_m2=(_tuple3(r, "tuned_inertia_kg_m2", None, positive=True)
+                                 if r.has("tuned_inertia_kg_m2") else None),
         )
     ground = sec.raw("ground_z_m", None)
     return VehicleParams(
@@ -151,6 +158,7 @@ def vehicle_from_section(sec: Section) -> VehicleParams:
         physics_hz=sec.number("physics_hz", 1000.0, lo=100.0, hi=100000.0),
         motors=motors,
         rate_loop=rate,
+        cog_offset_m=_tuple3(sec, "cog_offset_m", [0.0, 0.0, 0.0]),  # type: ignore[arg-type]
     )
 
 

@@ -13,6 +13,8 @@ Model (world NED, gravity +z; body FRD; quaternion [x, y, z, w] body->NED, see o
   motor's thrust f_i follows ``tau_m f_i_dot = efficiency_i * f_cmd_i - f_i`` (integrated inside RK4 with the
   body).  T and M come from the mixer effectiveness (sitl_mock/mixer.py) applied to the actual f_i.
 * Drag: ``F_drag = -R diag(drag_n_s_m) R^T (v - wind)``, linear, in body axes, on the air-relative velocity.
+* Centre of gravity ``params.cog_offset_m`` = r (body FRD, from the rotors' centre, where T acts): the thrust
+  adds the torque r x (0, 0, T) = (r_y T, -r_x T, 0) about the CoG (included in ``applied_torque_nm``).
 * Disturbance ``d(t)`` [N, world]: a :class:`SinusoidalDisturbance` (evaluated inside the kernel, e.g.
   :data:`paper_disturbance`) or any callable ``t -> (3,)`` (sampled in Python at the RK4 stage times: slower).
 * Wind: :class:`Wind`, constant mean plus first-order Gauss-Markov gusts, held constant over a physics step and
@@ -57,7 +59,8 @@ PC_GROUND_TAU = 50
 PC_CRASH_SPEED = 51
 PC_CRASH_TILT = 52
 PC_CRASH_HEIGHT = 53
-N_PC = 54
+PC_COG = 54  # 2: x, y of the centre of gravity from the rotors' centre [m] (z gives no thrust torque)
+N_PC = 56
 
 # --- state vector (x) ---------------------------------------------------------------------------------
 X_P = 0
@@ -127,6 +130,7 @@ def pack_plant_constants(params: VehicleParams) -> np.ndarray:
     pc[PC_CRASH_SPEED] = CRASH_IMPACT_SPEED_M_S
     pc[PC_CRASH_TILT] = CRASH_TILT_RAD
     pc[PC_CRASH_HEIGHT] = CRASH_HEIGHT_M
+    pc[PC_COG:PC_COG + 2] = params.cog_offset_m[:2]
     return pc
 
 
@@ -170,6 +174,9 @@ def _deriv(x, pc, thrust, tx, ty, tz, target, dist, wind, out, tmp):
     else:
         for i in range(4):
             out[X_M + i] = 0.0
+    if pc[PC_COG] != 0.0 or pc[PC_COG + 1] != 0.0:  # thrust acting off the centre of gravity
+        tx += pc[PC_COG + 1] * thrust
+        ty -= pc[PC_COG] * thrust
     # drag on the air-relative velocity, body axes
     ax = x[X_V] - wind[0]
     ay = x[X_V + 1] - wind[1]
@@ -313,6 +320,9 @@ def physics_step(x, aux, pc, u, dterms, dsamp, ds0, use_ds, ws, wnoise, dt, work
         aux[AUX_TORQUE] = tx
         aux[AUX_TORQUE + 1] = ty
         aux[AUX_TORQUE + 2] = tz
+    if pc[PC_COG] != 0.0 or pc[PC_COG + 1] != 0.0:
+        aux[AUX_TORQUE] += pc[PC_COG + 1] * aux[AUX_THRUST]
+        aux[AUX_TORQUE + 1] -= pc[PC_COG] * aux[AUX_THRUST]
     aux[AUX_T] = t + dt
     aux[AUX_STEP] += 1.0
 
@@ -351,6 +361,13 @@ class SinusoidalDisturbance:
     @classmethod
     def constant(cls, force_n) -> "SinusoidalDisturbance":
         return cls((), force_n)
+
+    def scaled(self, k: float) -> "SinusoidalDisturbance":
+        """The same disturbance with every amplitude (and offset) multiplied by k."""
+        out = SinusoidalDisturbance()
+        out.terms = self.terms.copy()
+        out.terms[:, 1] *= float(k)
+        return out
 
     def __repr__(self) -> str:
         return f"SinusoidalDisturbance({self.terms.tolist()})"

@@ -123,7 +123,9 @@ class SimVehicle:
         if m is not None:
             self.mixer: Mixer | None = Mixer.from_motors(m)
             self.rate_params = params.rate_loop or RateLoopParams()
-            self.rate_controller: RateController | None = RateController(self.rate_params, params.inertia_kg_m2)
+            tuned = self.rate_params.tuned_inertia_kg_m2  # the airframe the tune was made on (None: this one)
+            self.rate_controller: RateController | None = RateController(
+                self.rate_params, params.inertia_kg_m2 if tuned is None else tuned)
             rc = self.rate_controller.rc
             rc[RC_RATIO] = self.rate_params.rate_hz / params.physics_hz
             if self.sensor_noise is not None:

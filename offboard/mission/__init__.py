@@ -20,7 +20,7 @@ from offboard.mission.wpl import format_wpl, load_wpl, parse_wpl
 
 __all__ = ["MissionFile", "SkippedItem", "MissionItem", "load_mission", "load_plan", "load_wpl", "load_csv",
            "load_yaml_mission", "parse_plan", "parse_wpl", "parse_csv", "format_wpl", "SampledTrajectory",
-           "geodetic_to_ned", "ned_to_geodetic", "detect_format"]
+           "geodetic_to_ned", "ned_to_geodetic", "detect_format", "mission_from_scenario"]
 
 
 def detect_format(text: str) -> str:
@@ -39,21 +39,30 @@ def detect_format(text: str) -> str:
 
 def load_yaml_mission(path) -> MissionFile:
     """The project's YAML mission (as ``offboard fly --mission``) or a scenario file's mission."""
-    from offboard.trajectory import make_trajectory
+    from offboard.trajectory import join_section, make_trajectory
 
     p = Path(path)
     top = load_yaml(p)
     if top.has("vehicle"):
         from offboard.scenario import load_scenario
 
-        sc = load_scenario(p)
-        return MissionFile(sc.name, "local", make_trajectory(sc.mission.section("trajectory")), [], str(p),
-                           duration_s=float(sc.duration_s))
+        return mission_from_scenario(load_scenario(p))
     top.check_keys({"name", "description", "frame", "duration_s", "trajectory"})
-    tr = make_trajectory(top.section("trajectory"))
+    tsec = top.section("trajectory")
+    tr = make_trajectory(tsec)
     frame = top.string("frame", "local", choices=("local", "home"))
     dur = top.positive("duration_s") if top.has("duration_s") else None
-    return MissionFile(top.string("name", p.stem), frame, tr, [], str(p), duration_s=dur)
+    return MissionFile(top.string("name", p.stem), frame, tr, [], str(p), duration_s=dur, join=join_section(tsec))
+
+
+def mission_from_scenario(sc) -> MissionFile:
+    """A loaded scenario's own mission (frame "local"; a join starts at the scenario's initial position)."""
+    from offboard.trajectory import join_section, make_trajectory
+
+    tsec = sc.mission.section("trajectory")
+    join = join_section(tsec)
+    return MissionFile(sc.name, "local", make_trajectory(tsec), [], sc.source, duration_s=float(sc.duration_s),
+                       join=join, start=sc.initial.p.copy() if join is not None else None)
 
 
 def load_mission(path, *, max_speed_m_s: float = 3.0, max_acc_m_s2: float = 2.0) -> MissionFile:

@@ -83,6 +83,23 @@ class MissionFile:
     warnings: list[str] = field(default_factory=list)
     home: tuple | None = None
     duration_s: float | None = None  # a YAML mission's own duration_s, if it gives one
+    end: str | None = None  # "land" (NAV_LAND) or "rtl" (NAV_RETURN_TO_LAUNCH): the mission ends on the ground
+    descent_start_s: float | None = None  # with `end`: when the final descent begins (the path is at rest)
+    join: object = None  # a YAML mission's join spec (offboard/trajectory/join.py), None: no join
+    start: object = None  # a scenario's mission: where its join begins (the initial position, NED [m])
+
+    def flown(self) -> tuple[Trajectory, float | None]:
+        """(trajectory, duration [s] or None if unbounded) of the part that offboard flies: a mission that ends
+        in NAV_LAND / NAV_RETURN_TO_LAUNCH stops where the final descent begins (the vehicle is at rest
+        there); the landing itself is the autopilot's (``offboard fly`` hands back to AUTO.LAND / LAND)."""
+        from offboard.trajectory.transform import Truncated
+
+        if self.end is not None and self.descent_start_s is not None:
+            return Truncated(self.trajectory, self.descent_start_s), float(self.descent_start_s)
+        if self.duration_s is not None:
+            return self.trajectory, float(self.duration_s)
+        d = self.trajectory.duration
+        return self.trajectory, (float(d) if math.isfinite(d) else None)
 
 
 @dataclass(frozen=True)
@@ -173,7 +190,9 @@ def _hold(item: MissionItem) -> float:
 
 def build_path(items, home, source: str, *, max_speed_m_s: float, max_acc_m_s2: float, skipped=None):
     """WaypointPath (home-relative NED) through the flyable ``items`` (see the module docstring); returns
-    (path, skipped, warnings). ``home`` = (lat, lon, alt AMSL) or None (then only LOCAL_NED is allowed)."""
+    (path, skipped, warnings, end) with end = (kind "land" | "rtl", descent start [s]) when a NAV_LAND or
+    NAV_RETURN_TO_LAUNCH ends the mission, else None. ``home`` = (lat, lon, alt AMSL) or None (then only
+    LOCAL_NED is allowed)."""
     skipped = list(skipped or [])
     warnings: list[str] = []
     wps: list[Waypoint] = []
@@ -236,4 +255,10 @@ def build_path(items, home, source: str, *, max_speed_m_s: float, max_acc_m_s2: 
         raise ConfigError(f"{source}: mission items: no flyable position item "
                           f"(NAV_WAYPOINT / TAKEOFF / LOITER_TIME / LAND)")
     path = WaypointPath(wps, max_speed_m_s, max_acc_m_s2)
-    return path, skipped, warnings
+    end = None
+    if ended is not None:
+        # the final descent is the last leg (from the point above the landing spot); with a single
+        # waypoint there is nothing before it
+        t0 = path.departure_times[-2] if len(wps) > 1 else 0.0
+        end = ("land" if ended == "NAV_LAND" else "rtl", float(t0))
+    return path, skipped, warnings, end

@@ -87,6 +87,7 @@ def load_wpl(path, *, max_speed_m_s: float = 3.0, max_acc_m_s2: float = 2.0) -> 
     """Load a QGC WPL 110 file (see the module docstring)."""
     text = read_text(path)
     home, items = parse_wpl(text, str(path))
-    traj, skipped, warnings = build_path(items, home, str(path), max_speed_m_s=max_speed_m_s,
+    traj, skipped, warnings, end = build_path(items, home, str(path), max_speed_m_s=max_speed_m_s,
                                          max_acc_m_s2=max_acc_m_s2)
-    return MissionFile(Path(path).stem, "home", traj, skipped, str(path), warnings, home)
+    return MissionFile(Path(path).stem, "home", traj, skipped, str(path), warnings, home,
+                       end=end[0] if end else None, descent_start_s=end[1] if end else None)

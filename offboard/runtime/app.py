@@ -30,13 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
-from offboard.config import ConfigError, Section, load_yaml
+from offboard.config import ConfigError
 from offboard.control.base import (REC_F, REC_IHAT, REC_MHAT, REC_QD, REC_QERR, REC_RATES, REC_S,
                                    REC_THRUST, REC_THRUST_SAT, REC_TORQUE_SAT, REC_X)
 from offboard.control.registry import make_controller
 from offboard.link.profiles import PROFILES
 from offboard.link.vehicle import MavlinkVehicle, rtt_summary
 from offboard.metrics import tracking_metrics
+from offboard.report.meta import setup_meta
 from offboard.runtime import loop as L
 from offboard.runtime.loop import ControlLoop
 from offboard.runtime.plan import build_plan
@@ -44,7 +45,8 @@ from offboard.runtime.safety import SafetyLimits
 from offboard.runtime.sequence import FlightSequence, SequenceOptions
 from offboard.scenario import load_scenario
 from offboard.state import Reference, VehicleState
-from offboard.trajectory import Trajectory, join_section, make_trajectory
+from offboard.mission import load_mission as read_mission_file, mission_from_scenario
+from offboard.trajectory import Shifted, Trajectory
 
 log = logging.getLogger("offboard.fly")
 
@@ -89,66 +91,44 @@ class FlyOptions:
 # =================================================================================================
 # scenario and mission
 # =================================================================================================
-class Offset(Trajectory):
-    """A trajectory shifted by a constant NED offset (a mission written relative to home)."""
-
-    def __init__(self, traj: Trajectory, offset):
-        self.traj = traj
-        self.offset = np.asarray(offset, dtype=float)
-        self.duration = traj.duration
-
-    def sample(self, t: float) -> Reference:
-        r = self.traj.sample(t)
-        d = r.d.copy()
-        d[0] = d[0] + self.offset
-        return Reference.from_array(d, r.yaw, r.yaw_rate, r.yaw_acc)
-
-    def _eval(self, t):
-        return self.sample(t)
-
-
 @dataclass
 class Mission:
+    """What ``offboard fly`` flies: the flown part of a mission file (offboard/mission), its frame ("local",
+    or "home": NED relative to the take-off point), how long, and how it ends (``end`` "land" / "rtl": the
+    mission's own landing, handed to the autopilot where its final descent begins)."""
+
     name: str
     source: str
-    section: Section  # the trajectory section
-    frame: str  # "local" or "home"
+    traj: Trajectory
+    frame: str
     duration_s: float
     start: np.ndarray | None  # where the mission begins (local frame), None: the trajectory's start
+    join_spec: object = None
+    end: str | None = None
+    skipped: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
     def trajectory(self, home) -> Trajectory:
-        tr = make_trajectory(self.section)
-        return Offset(tr, home) if self.frame == "home" else tr
+        return Shifted(self.traj, home) if self.frame == "home" else self.traj
 
     def join(self, traj: Trajectory):
-        spec = join_section(self.section)
-        if spec is None and float(np.linalg.norm(traj.sample(0.0).v)) > 0.05:
-            spec = "auto"  # never a step in the reference velocity
-        return spec
+        """The join spec: the mission's own, or None (a mission that starts moving gets a run-up, plan.py)."""
+        return self.join_spec
 
 
 def load_mission(path: str | None, sc, duration_s: float | None) -> Mission:
-    """The scenario's own mission (path None) or a mission file: ``{name, description, frame: local|home,
-    duration_s, trajectory: {...}}`` (or a scenario file, whose mission is taken)."""
+    """The scenario's own mission (path None) or any mission file offboard.mission reads: our YAML (or a
+    scenario, whose mission is taken), a QGroundControl .plan, a QGC WPL 110 file, a MAVSDK-style CSV.
+    Waypoint paths are planned within the scenario's ``mission.max_speed_m_s`` / ``max_acc_m_s2``."""
     if path is None:
-        tsec = sc.mission.section("trajectory")
-        make_trajectory(tsec)
-        start = np.asarray(sc.initial.p, dtype=float) if join_section(tsec) is not None else None
-        return Mission(sc.name, sc.source, tsec, "local", duration_s or sc.duration_s, start)
-    p = _resolve(path)
-    top = load_yaml(p)
-    if top.has("vehicle"):  # a scenario: its mission
-        other = load_scenario(p)
-        return load_mission(None, other, duration_s)
-    top.check_keys({"name", "description", "frame", "duration_s", "trajectory"})
-    tsec = top.section("trajectory")
-    tr = make_trajectory(tsec)
-    join_section(tsec)
-    frame = top.string("frame", "local", choices=("local", "home"))
+        mf = mission_from_scenario(sc)
+    else:
+        mf = read_mission_file(_resolve(path), max_speed_m_s=sc.mission_limits[0], max_acc_m_s2=sc.mission_limits[1])
+    traj, dur = mf.flown()
     if duration_s is None:
-        duration_s = top.positive("duration_s") if top.has("duration_s") else (
-            tr.duration if math.isfinite(tr.duration) else sc.duration_s)
-    return Mission(top.string("name", p.stem), str(p), tsec, frame, float(duration_s), None)
+        duration_s = dur if dur is not None else sc.duration_s
+    return Mission(mf.name, mf.source, traj, mf.frame, float(duration_s), mf.start, mf.join, mf.end,
+                   list(mf.skipped), list(mf.warnings))
 
 
 def _resolve(path: str) -> Path:
@@ -307,7 +287,7 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
         start = mission.start
         return build_plan(traj, mission.duration_s, p_now, yaw, on_ground=on_ground, start=start,
                           join=mission.join(traj), home=home,
-                          return_alt_m=2.5 if opts.return_home else None)
+                          return_alt_m=2.5 if opts.return_home and mission.end is None else None)
 
     set_guid = opts.set_guid_options or (opts.connect is None and opts.personality == "ardupilot")
     seq = FlightSequence(vehicle, loop, make_plan, limits,
@@ -334,6 +314,13 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
     wall0 = time.perf_counter()
     say(f"offboard fly: {sc.name} / {sc.controller} at {rate:g} Hz, mission {mission.name} ({mission.duration_s:g} s), "
         f"link {url}, run folder {run_dir}")
+    for it in mission.skipped:
+        say(f"mission {mission.name}: item {it.index} (MAV_CMD {it.command}) not flown: {it.reason}")
+    for w in mission.warnings:
+        say(f"mission {mission.name}: {w}")
+    if mission.end is not None:
+        say(f"mission {mission.name} ends with {'NAV_LAND' if mission.end == 'land' else 'NAV_RETURN_TO_LAUNCH'}: "
+            f"offboard flies it to the start of the final descent ({mission.duration_s:.1f} s), the autopilot lands")
     tasks = []
     try:
         await vehicle.open()
@@ -432,6 +419,7 @@ def flight_log(loop: ControlLoop, seq: FlightSequence) -> dict:
         "F": rec[:, REC_F], "m_hat": rec[:, REC_MHAT], "I_hat": rec[:, REC_IHAT], "thrust_n": rec[:, REC_THRUST],
         "rates_cmd": rec[:, REC_RATES], "flags": rec[:, REC_THRUST_SAT:REC_TORQUE_SAT + 1],
         "u_thrust": a[:, L.COL_U], "state_age": a[:, L.COL_AGE], "latency": a[:, L.COL_LAT],
+        "ref_used": a[:, L.COL_REFUSED], "t_state": a[:, L.COL_TSTATE], "tx_seq": a[:, L.COL_TXSEQ],
     }
     return out
 
@@ -473,6 +461,7 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
         "ok": ok,
         "failure": failure,
         "scenario": sc.name,
+        "config": str(sc.source),  # for `offboard replay` of this run
         "mission": mission.name,
         "controller": sc.controller,
         "output": sc.setup.output,
@@ -486,6 +475,7 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
         "sim_time_s": flown,
         "wall_time_s": wall,
         "realtime_factor": (seq.loop.now() - (seq.t_plan_start or 0.0)) / wall if opts.lockstep and wall else None,
+        "setup": setup_meta(sc.setup),  # nominal, bounds, limits: what `offboard report` draws the run against
         "fly": {
             "outcome": seq.outcome,
             "autopilot": vehicle.profile.name if vehicle.profile else None,
@@ -493,6 +483,7 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
             "link": vehicle.url,
             "bundled_mock": mock,
             "lockstep": opts.lockstep,
+            "predict_ms": opts.predict_ms,
             "final_mode": seq.final_mode,
             "final_armed": seq.final_armed,
             "handed_back_to": seq.handed_back_to,

@@ -10,9 +10,9 @@ UNITS = {
     "t": "s", "p": "m", "v": "m/s", "q": "", "w": "rad/s", "p_ref": "m", "yaw_ref": "rad", "e": "m",
     "S": "m/s", "X": "rad/s", "q_err": "", "q_d": "", "m_hat": "kg", "I_hat": "kg m^2", "thrust_n": "N",
     "rates_cmd": "rad/s", "torque_nm": "N m", "flags": "", "F": "N", "t_plan": "s", "segment": "", "plan": "",
-    "u_thrust": "", "state_age": "s", "latency": "s",
+    "u_thrust": "", "state_age": "s", "latency": "s", "t_state": "s", "tx_seq": "",
 }
-COMPONENTS = {3: ("x", "y", "z"), 4: ("x", "y", "z", "w")}
+COMPONENTS = {3: ("x", "y", "z"), 4: ("x", "y", "z", "w")}  # other widths: name_0 .. (ref_used: see runtime/loop.py)
 FLAG_NAMES = ("thrust_sat", "tilt_sat", "rate_sat", "torque_sat")
 
 
@@ -39,4 +39,4 @@ def write_log_csv(path, log: dict) -> None:
         w = csv.writer(f)
         w.writerow(column_names(log))
         for row in data:
-            w.writerow([f"{x:.9g}" for x in row])
+            w.writerow([f"{x:.12g}" for x in row])  # 12 digits: us resolution of vehicle time past 1e5 s

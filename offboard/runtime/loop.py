@@ -45,7 +45,12 @@ COL_ETRUE = slice(20, 23)
 COL_REC = slice(23, 23 + REC_LEN)
 _AFTER = 23 + REC_LEN
 COL_U, COL_AGE, COL_LAT, COL_CLAMP, COL_PLAN = _AFTER, _AFTER + 1, _AFTER + 2, _AFTER + 3, _AFTER + 4
-ROW_LEN = _AFTER + 5
+# for `offboard replay`: the reference the controller was given (p, v, a, j, s, yaw, yaw rate, yaw acc: 18),
+# the vehicle time of the state it used [s], and this setpoint's index among every SET_ATTITUDE_TARGET sent
+# (-1: not sent), which pairs the step with its frame in flight.tlog
+COL_REFUSED = slice(_AFTER + 5, _AFTER + 23)
+COL_TSTATE, COL_TXSEQ = _AFTER + 23, _AFTER + 24
+ROW_LEN = _AFTER + 25
 
 
 def predict_state(state: VehicleState, tau: float) -> VehicleState:
@@ -393,6 +398,11 @@ class ControlLoop:
             row[COL_LAT] = self.clock() - rx
             row[COL_CLAMP] = 1.0 if clamped else 0.0
             row[COL_PLAN] = self.plan_id
+            ru = row[COL_REFUSED]
+            ru[0:15] = ref.d.reshape(15)
+            ru[15], ru[16], ru[17] = ref.yaw, ref.yaw_rate, ref.yaw_acc
+            row[COL_TSTATE] = measured.t
+            row[COL_TXSEQ] = self.stats.setpoints if sent else -1  # (counted after this step)
         return sent
 
     def log_array(self) -> np.ndarray:
@@ -401,4 +411,4 @@ class ControlLoop:
 
 __all__ = ["ControlLoop", "LoopStats", "IDLE", "FLY", "HOLD", "KEEPALIVE", "SILENT", "ROW_LEN", "COL_T", "COL_TPLAN",
            "COL_SEG", "COL_STATE", "COL_PREF", "COL_YAWREF", "COL_ETRUE", "COL_REC", "COL_U", "COL_AGE",
-           "COL_LAT", "COL_CLAMP", "COL_PLAN"]
+           "COL_LAT", "COL_CLAMP", "COL_PLAN", "COL_REFUSED", "COL_TSTATE", "COL_TXSEQ"]

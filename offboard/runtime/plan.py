@@ -5,6 +5,8 @@ Segments (each a :class:`~offboard.trajectory.Trajectory` sampled at its own loc
   climb     vertical, from where the vehicle stands to the start altitude (only from the ground)
   transfer  horizontal to the mission's start point (when it is not above the take-off point)
   settle    hover at the start point (the controller's estimates settle, the vehicle comes to rest)
+  run-up    only before a mission that starts moving and asks for no join (a sampled CSV trajectory): from
+            rest behind its start to its first sample with every derivative (braking played backwards)
   mission   the scenario's trajectory, joined smoothly from the start point (or from where the vehicle is,
             when it is already flying there), for the mission's duration
   brake     from the mission's last reference (position .. snap, yaw .. yaw acceleration) to rest, a
@@ -87,6 +89,27 @@ class BrakeToRest(Trajectory):
         return Reference(d[0], d[1], d[2], d[3], d[4], float(vals[0][3]), float(vals[1][3]), float(vals[2][3]))
 
 
+def _reversed(r: Reference) -> Reference:
+    """``r`` with time reversed: the odd derivatives (v, j, yaw rate) change sign."""
+    d = np.array(r.d, dtype=float)
+    d[1] *= -1.0
+    d[3] *= -1.0
+    return Reference.from_array(d, r.yaw, -r.yaw_rate, r.yaw_acc)
+
+
+class RunUp(Trajectory):
+    """From rest (at a point behind) to ``ref0`` with all its derivatives, over ``duration`` [s]: braking from
+    ``ref0`` played backwards. It leads into a mission that starts moving (a sampled CSV trajectory) without
+    cutting its beginning, as a join onto the moving trajectory would."""
+
+    def __init__(self, ref0: Reference, duration: float):
+        self.brake = BrakeToRest(_reversed(ref0), duration)
+        self.duration = self.brake.duration
+
+    def _eval(self, t: float) -> Reference:
+        return _reversed(self.brake.sample(self.duration - t))
+
+
 def brake_time(ref0: Reference, max_acc: float = 6.0, t_min: float = 1.0, t_max: float = 12.0) -> float:
     """The shortest braking time (t_min, 1.1 t_min, ...) keeping |a| within max(max_acc, 1.05 |a0|), or the
     one with the lowest peak |a| if none does (a large initial jerk can make any brake exceed the limit)."""
@@ -158,7 +181,12 @@ def build_plan(mission: Trajectory, mission_duration: float, p_now, yaw_now: flo
     (offboard/trajectory/join.py) from the start point; home: the take-off point (for the return).
     """
     p_now = np.asarray(p_now, dtype=float)
-    start = mission.sample(0.0).p.copy() if start is None else np.asarray(start, dtype=float)
+    run_up = None
+    ref0 = mission.sample(0.0)
+    if join is None and start is None and float(np.linalg.norm(ref0.v)) > 0.05:
+        run_up = RunUp(ref0, brake_time(_reversed(ref0), brake_acc / 3.0))
+        start = run_up.sample(0.0).p.copy()
+    start = ref0.p.copy() if start is None else np.asarray(start, dtype=float)
     home = p_now.copy() if home is None else np.asarray(home, dtype=float)
     segs: list[Segment] = []
     t = 0.0
@@ -182,9 +210,13 @@ def build_plan(mission: Trajectory, mission_duration: float, p_now, yaw_now: flo
             p = start
         add("settle", Hover(start, yaw_now), settle_s)
         p = start
+    if run_up is not None:
+        add("run-up", run_up, run_up.duration)
     mtraj = with_join(mission, p, yaw_now, join) if join is not None else mission
     add("mission", mtraj, float(mission_duration))
-    end_ref = mtraj.sample(float(mission_duration))
+    # the state just before the end (a sampled trajectory that ends moving holds its last point from its
+    # duration on: the brake must start from the motion, not from that hold)
+    end_ref = mtraj.sample(math.nextafter(float(mission_duration), 0.0))
     if float(np.linalg.norm(end_ref.v)) > 0.02 or float(np.linalg.norm(end_ref.a)) > 0.05:
         Tb = brake_time(end_ref, brake_acc)
         br = BrakeToRest(end_ref, Tb)
@@ -202,4 +234,4 @@ def build_plan(mission: Trajectory, mission_duration: float, p_now, yaw_now: flo
     return FlightPlan(segs)
 
 
-__all__ = ["FlightPlan", "Segment", "BrakeToRest", "brake_time", "build_plan"]
+__all__ = ["FlightPlan", "Segment", "BrakeToRest", "RunUp", "brake_time", "build_plan"]

@@ -28,12 +28,13 @@ from offboard.trajectory.base import Trajectory, wrap_angle
 from offboard.trajectory.join import JoinSpec, Joined, default_join_time, join_section, smoothstep9, with_join
 from offboard.trajectory.paper import PaperTrajectory
 from offboard.trajectory.shapes import Circle, FigureEight, Helix, Hover
+from offboard.trajectory.transform import Shifted, Truncated
 from offboard.trajectory.waypoints import Waypoint, WaypointPath, smoothstep7
 
 __all__ = [
     "Trajectory", "PaperTrajectory", "Helix", "Circle", "FigureEight", "Hover", "Waypoint", "WaypointPath",
     "Joined", "JoinSpec", "default_join_time", "with_join", "make_trajectory", "join_section", "TYPES",
-    "wrap_angle", "smoothstep7", "smoothstep9",
+    "wrap_angle", "smoothstep7", "smoothstep9", "Shifted", "Truncated",
 ]
 
 TYPES = ("paper", "helix", "circle", "figure_eight", "hover", "waypoints")

@@ -13,7 +13,7 @@ import pytest
 from offboard.control.base import Command, ControllerSetup
 from offboard.control.thrust_model import ThrustModel
 from offboard.link.profiles import ARDUPILOT, PX4
-from offboard.runtime.loop import FLY, ControlLoop
+from offboard.runtime.loop import COL_PLAN, FLY, ControlLoop
 from offboard.runtime.plan import BrakeToRest, build_plan
 from offboard.runtime.safety import (SafetyLimits, check_envelope, check_plan, check_state, clamp_command)
 from offboard.scenario import load_scenario
@@ -233,7 +233,7 @@ def test_loop_reports_fly_mode_and_segment():
     pid = loop.fly(plan)
     loop._step(time.monotonic())
     assert loop.mode == FLY and loop.segment == "mission" and pid == 1
-    assert loop.log_array()[0, -1] == 1  # the plan id column
+    assert loop.log_array()[0, COL_PLAN] == 1  # the plan id column
 
 
 def test_hold_mode_streams_zero_rates_with_the_last_thrust_and_does_not_run_the_controller():
