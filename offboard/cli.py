@@ -67,10 +67,17 @@ def cmd_sim(args) -> int:
         from offboard.runtime.csvlog import write_log_csv
 
         write_log_csv(args.csv, res.log)
+    report = None
+    if args.report:
+        from offboard.report import meta_from_scenario, write_report
+
+        report = write_report(res.log, meta_from_scenario(sc, res.metrics, "sim"), args.report)["html"]
     if args.json:
-        print(json.dumps(res.metrics, indent=None, sort_keys=True))
+        print(json.dumps(res.metrics | ({"report": str(report)} if report else {}), indent=None, sort_keys=True))
     else:
         print_table(res.metrics)
+        if report:
+            print(f"  report: {report}")
     return 0 if res.metrics["ok"] else 1
 
 
@@ -105,10 +112,17 @@ def cmd_fly(args) -> int:
         seed=args.seed)
     out = sys.stderr if args.json else sys.stdout
     res = fly(opts, out=out)
+    if args.report is not None:
+        from offboard.report import load_run, write_report
+
+        log, meta = load_run(res.run_dir)
+        res.metrics["report"] = str(write_report(log, meta, args.report or res.run_dir / "report")["html"])
     if args.json:
         print(json.dumps(res.metrics, indent=None, sort_keys=True, default=str))
     else:
         print_summary(res.metrics)
+        if args.report is not None:
+            print(f"  report                             {res.metrics['report']}")
     return 0 if res.ok else (130 if res.metrics["fly"]["outcome"] == "aborted" else 1)
 
 
@@ -135,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--duration", type=float, help="override the duration [s]")
     sp.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     sp.add_argument("--csv", help="write the per-step log (state, reference, internals) to this CSV file")
+    sp.add_argument("--report", metavar="DIR", help="write the flight report (PNGs + report.html) into DIR")
     sp.set_defaults(func=cmd_sim)
 
     fp = sub.add_parser("fly", help="fly a mission over MAVLink: the bundled mock (default) or --connect URL",
@@ -177,6 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     fp.add_argument("--seed", type=int, default=0, help="the bundled mock's seed")
     fp.add_argument("--run-dir", help="run folder (default runs/<timestamp>)")
     fp.add_argument("--no-plots", action="store_true")
+    fp.add_argument("--report", nargs="?", const="", metavar="DIR", help="write the flight report (PNGs + "
+                    "report.html) at the end, into DIR (default: the run folder's report/)")
     fp.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     fp.add_argument("-q", "--quiet", action="store_true", help="no live progress")
     fp.set_defaults(func=cmd_fly)
@@ -200,6 +217,9 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         print(f"offboard: config error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like: not an error of ours
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

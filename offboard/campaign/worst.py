@@ -28,10 +28,12 @@ def rank_key(rec: dict):
 
 
 def _shown(path: Path) -> str:
+    """Relative to the working directory when below it, else absolute."""
     try:
-        return os.path.relpath(path)
+        rel = os.path.relpath(path)
     except ValueError:
         return str(path)
+    return str(Path(path).resolve()) if rel.startswith("..") else rel
 
 
 def sim_command(path: Path, task: dict) -> str:

@@ -56,6 +56,8 @@ class SampledTrajectory(Trajectory):
     """Piecewise quintic Hermite through samples ``t`` (n), ``p``, ``v``, ``a`` (n x 3), ``yaw`` (n, rad,
     continuous); ``t`` strictly increasing, shifted so that t[0] = 0."""
 
+    continuous_derivatives = 2
+
     def __init__(self, t, p, v, a, yaw):
         t = np.asarray(t, float)
         if t.ndim != 1 or len(t) < 2 or not np.all(np.diff(t) > 0):

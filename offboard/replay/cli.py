@@ -20,11 +20,14 @@ def print_side_by_side(log: dict, every_s: float, out=None) -> None:
         return
     print(f"{'t [s]':>8}  {'rates logged [rad/s]':>22}  {'rates replay [rad/s]':>22}  {'thrust log/replay [N]':>22}"
           f"  {'m_hat [kg]':>10}  I_hat [kg m^2]", file=out)
-    next_t = t[0]
+    rows, next_t = [], t[0]
     for k in range(len(t)):
-        if t[k] + 1e-9 < next_t and k != len(t) - 1:
-            continue
-        next_t = t[k] + every_s
+        if t[k] + 1e-9 >= next_t:
+            rows.append(k)
+            next_t = t[k] + every_s
+    if rows[-1] != len(t) - 1:
+        rows.append(len(t) - 1)  # always the last step
+    for k in rows:
         tl, tr = log["thrust_logged_n"][k], log["thrust_n"][k]
         tl_s = "   nan" if not math.isfinite(tl) else f"{tl:6.2f}"
         print(f"{t[k]:8.2f}  {_vec(log['rates_logged'][k]):>22}  {_vec(log['rates_cmd'][k]):>22}  "

@@ -43,9 +43,15 @@ REC_COLUMNS = {"S": REC_S, "X": REC_X, "q_err": REC_QERR, "q_d": REC_QD, "F": RE
 
 @dataclass
 class ReplayResult:
+    """``log``: per-step arrays (see the module docstring); ``summary``: what ``--json`` prints; ``reference``:
+    the trajectory a from-the-log replay followed, sampled at (vehicle time - ``ref_t0``) (None as flown:
+    the run folder holds the reference of every step)."""
+
     log: dict
     summary: dict
     record: FlightRecord
+    reference: Trajectory | None = None
+    ref_t0: float = 0.0
 
 
 def safety_limits(sc, stale_s: float = 0.2) -> SafetyLimits:
@@ -246,7 +252,7 @@ def replay_from_log(rec: FlightRecord, sc, *, mission=None) -> ReplayResult:
         thrust_l[ok] = [sc.thrust_model.to_newtons(u) if math.isfinite(u) else math.nan for u in cmds.thrust[jj[ok]]]
     log = _assemble(times - t0, rec.states, ref_p, ref_yaw, st, rates_l, thrust_l)
     how = f"from the log alone: one step per state at {rate:.1f} Hz, reference {ref_src}"
-    res = ReplayResult(log, _summary(rec, sc, log, how, list(rec.notes), 0.0), rec)
+    res = ReplayResult(log, _summary(rec, sc, log, how, list(rec.notes), 0.0), rec, traj, ref_t0 - t0)
     res.summary["streams_used"]["reference"] = ref_src
     return res
 

@@ -63,7 +63,10 @@ class BundledMock:
 
 
 def server_config(vehicle, *, personality: str, lockstep: bool, rate_hz: float, seed: int = 0, **kw) -> ServerConfig:
-    return ServerConfig(vehicle=vehicle, personality=personality, links=["udpin://127.0.0.1:0"], lockstep=lockstep,
+    """The bundled mock's config: link 0 is the app's (an ephemeral loopback port); ``links`` in kw adds more
+    after it (e.g. a GCS link a recorder listens on)."""
+    links = ["udpin://127.0.0.1:0"] + list(kw.pop("links", []))
+    return ServerConfig(vehicle=vehicle, personality=personality, links=links, lockstep=lockstep,
                         lockstep_period_s=1.0 / rate_hz, seed=seed, status_interval_s=0, **kw)
 
 

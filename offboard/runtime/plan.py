@@ -164,6 +164,17 @@ class FlightPlan(Trajectory):
         return np.array([self.sample(min(k * dt, self.duration)).p for k in range(n)])
 
 
+def _matchable(traj: Trajectory, r: Reference) -> Reference:
+    """``r`` without the derivatives ``traj`` does not keep continuous (a sampled trajectory's jerk and snap
+    are artefacts of its interpolation: a run-up or a brake matching them would swing far out)."""
+    n = traj.continuous_derivatives
+    if n >= 4:
+        return r
+    d = np.array(r.d, dtype=float)
+    d[n + 1:] = 0.0
+    return Reference.from_array(d, r.yaw, r.yaw_rate, r.yaw_acc)
+
+
 def _go(p_from, yaw, p_to, max_speed: float, max_acc: float) -> tuple[Trajectory, float]:
     target = Hover(np.asarray(p_to, dtype=float), yaw)
     T = default_join_time(target, p_from, max_speed, max_acc, t_min=1.0)
@@ -182,7 +193,7 @@ def build_plan(mission: Trajectory, mission_duration: float, p_now, yaw_now: flo
     """
     p_now = np.asarray(p_now, dtype=float)
     run_up = None
-    ref0 = mission.sample(0.0)
+    ref0 = _matchable(mission, mission.sample(0.0))
     if join is None and start is None and float(np.linalg.norm(ref0.v)) > 0.05:
         run_up = RunUp(ref0, brake_time(_reversed(ref0), brake_acc / 3.0))
         start = run_up.sample(0.0).p.copy()
@@ -216,7 +227,7 @@ def build_plan(mission: Trajectory, mission_duration: float, p_now, yaw_now: flo
     add("mission", mtraj, float(mission_duration))
     # the state just before the end (a sampled trajectory that ends moving holds its last point from its
     # duration on: the brake must start from the motion, not from that hold)
-    end_ref = mtraj.sample(math.nextafter(float(mission_duration), 0.0))
+    end_ref = _matchable(mission, mtraj.sample(math.nextafter(float(mission_duration), 0.0)))
     if float(np.linalg.norm(end_ref.v)) > 0.02 or float(np.linalg.norm(end_ref.a)) > 0.05:
         Tb = brake_time(end_ref, brake_acc)
         br = BrakeToRest(end_ref, Tb)

@@ -41,6 +41,9 @@ class Trajectory:
     """
 
     duration: float = math.inf
+    # the highest derivative of p that is continuous (4: snap, every analytic trajectory here); a sampled one
+    # is C2 and its jerk and snap jump at every sample, so a segment joined onto it matches p, v, a only
+    continuous_derivatives: int = 4
 
     def sample(self, t: float) -> Reference:
         """The reference at mission time ``t`` [s] (see the module docstring for t < 0 and t >= duration)."""

@@ -24,6 +24,7 @@ class Shifted(Trajectory):
         if self.offset.shape != (3,) or not np.all(np.isfinite(self.offset)):
             raise ValueError(f"offset must be 3 finite numbers, got {offset!r}")
         self.duration = traj.duration
+        self.continuous_derivatives = traj.continuous_derivatives
 
     def sample(self, t: float) -> Reference:
         r = self.traj.sample(t)
@@ -45,6 +46,7 @@ class Truncated(Trajectory):
             raise ValueError(f"t_end must be >= 0 and finite, got {t_end}")
         self.traj = traj
         self.duration = min(t_end, traj.duration)
+        self.continuous_derivatives = traj.continuous_derivatives
 
     def _eval(self, t: float) -> Reference:
         return self.traj.sample(t)

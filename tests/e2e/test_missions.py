@@ -132,3 +132,32 @@ def test_plan_ending_in_nav_land_is_flown_then_landed_by_the_autopilot_on_the_sp
     land_spot = home + mf.trajectory.positions[-1]
     p_end = srv.vehicle.plant.state_vector[0:3]
     assert np.linalg.norm(p_end[:2] - land_spot[:2]) < 0.3, (p_end, land_spot)
+
+
+def test_our_yaml_waypoints_are_flown_with_their_holds_speeds_and_yaw():
+    path = ROOT / "configs/missions/square_waypoints.yaml"
+    sc = with_mission(load_scenario(PAPER), path)
+    res = simulate(sc)
+    assert res.metrics["ok"] and res.metrics["max_error_after_settle_m"] < 0.05
+    home = mission_home(sc)
+    p, v, t = res.log["p"], res.log["v"], res.log["t"]
+    from offboard.math.rotations import quat_to_euler
+
+    yaw = np.array([quat_to_euler(q)[2] for q in res.log["q"]])
+    corners = [([4, 0, -3], 90, 2.0), ([4, 4, -3], 180, 2.0), ([0, 4, -3], -90, 2.0)]
+    for pos, yaw_deg, hold in corners:
+        near = np.linalg.norm(p - (home + np.array(pos, float)), axis=1) < 0.05
+        assert near.any(), f"corner {pos} missed"
+        # at rest there for about the hold time, pointing the yaw asked for
+        dwell = t[near][-1] - t[near][0]
+        assert dwell >= hold - 0.1, (pos, dwell)
+        k = np.flatnonzero(near)[len(np.flatnonzero(near)) // 2]
+        assert abs(np.angle(np.exp(1j * (yaw[k] - np.radians(yaw_deg))))) < np.radians(3), (pos, np.degrees(yaw[k]))
+    speed = np.linalg.norm(v[:, :2], axis=1)
+    rel = p - home
+    leg1 = (np.abs(rel[:, 1]) < 0.1) & (rel[:, 0] > 0.5) & (rel[:, 0] < 3.5)
+    leg2 = (np.abs(rel[:, 0] - 4) < 0.1) & (rel[:, 1] > 0.5) & (rel[:, 1] < 3.5)
+    assert speed[leg1].max() == pytest.approx(1.5, abs=0.1)  # the default leg speed
+    assert speed[leg2].max() > speed[leg1].max() + 0.3  # its own, faster speed_m_s ...
+    acc = np.linalg.norm(np.gradient(v, t, axis=0), axis=1)
+    assert acc.max() < 2.0 * 1.15  # ... as fast as max_acc_m_s2 lets a 4 m leg go
