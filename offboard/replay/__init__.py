@@ -38,8 +38,8 @@ def open_log(path) -> tuple[FlightRecord, Path | None]:
         from offboard.replay.tlog import read_tlog
 
         rec = read_tlog(p)
-    run = p.parent
-    is_run = (run / "controller.csv").is_file() and (run / "metrics.json").is_file()
+    run = p.parent  # an `offboard fly` run folder: its own flight.tlog, with controller.csv and metrics.json
+    is_run = p.name == "flight.tlog" and (run / "controller.csv").is_file() and (run / "metrics.json").is_file()
     return rec, (run if is_run else None)
 
 

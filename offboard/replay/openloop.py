@@ -205,7 +205,14 @@ def logged_reference(rec: FlightRecord) -> Trajectory:
     a = r.a[keep][idx]
     a = np.where(np.isfinite(a), a, np.gradient(v, t, axis=0))
     yaw = r.yaw[keep][idx]
-    yaw = np.unwrap(np.where(np.isfinite(yaw), yaw, 0.0))
+    if not np.isfinite(yaw).any():  # no yaw setpoint at all (PX4 often leaves it NaN): hold the first heading
+        from offboard.math.rotations import quat_to_euler
+
+        yaw = np.full(len(yaw), float(quat_to_euler(rec.states[0].q)[2]))
+    else:  # a NaN yaw means "keep the heading": hold the last one given (the first one before it)
+        good = np.flatnonzero(np.isfinite(yaw))
+        yaw = yaw[good[np.maximum(np.searchsorted(good, np.arange(len(yaw)), side="right") - 1, 0)]]
+    yaw = np.unwrap(yaw)
     return SampledTrajectory(t, p, v, a, yaw)
 
 
@@ -214,6 +221,7 @@ def replay_from_log(rec: FlightRecord, sc, *, mission=None) -> ReplayResult:
     logged state (a ``frame: home`` mission about the first logged position)."""
     times = rec.state_times()
     t0 = float(times[0])
+    notes = list(rec.notes)
     if mission is not None:
         traj, _ = mission.flown()
         if mission.frame == "home":
@@ -225,8 +233,8 @@ def replay_from_log(rec: FlightRecord, sc, *, mission=None) -> ReplayResult:
     else:
         traj = path_reference(rec)
         ref_src, ref_t0 = f"the logged path (resampled at {PATH_RESAMPLE_HZ:g} Hz)", t0
-        rec.notes.append("no reference in the log (POSITION_TARGET_LOCAL_NED / trajectory_setpoint) and no "
-                         "--mission: the reference is the logged path itself")
+        notes.append("no reference in the log (POSITION_TARGET_LOCAL_NED / trajectory_setpoint) and no "
+                     "--mission: the reference is the logged path itself")
     rate = rec.state_rate_hz()
     if not rate > 0:
         raise ConfigError(f"{rec.source}: fewer than two states with distinct times: nothing to replay")
@@ -252,7 +260,7 @@ def replay_from_log(rec: FlightRecord, sc, *, mission=None) -> ReplayResult:
         thrust_l[ok] = [sc.thrust_model.to_newtons(u) if math.isfinite(u) else math.nan for u in cmds.thrust[jj[ok]]]
     log = _assemble(times - t0, rec.states, ref_p, ref_yaw, st, rates_l, thrust_l)
     how = f"from the log alone: one step per state at {rate:.1f} Hz, reference {ref_src}"
-    res = ReplayResult(log, _summary(rec, sc, log, how, list(rec.notes), 0.0), rec, traj, ref_t0 - t0)
+    res = ReplayResult(log, _summary(rec, sc, log, how, notes, 0.0), rec, traj, ref_t0 - t0)
     res.summary["streams_used"]["reference"] = ref_src
     return res
 
@@ -286,7 +294,9 @@ def _summary(rec: FlightRecord, sc, log: dict, how: str, notes: list, predict_s:
         "streams_used": {"state": rec.state_source, "commands": rec.commands.source if rec.commands else None,
                          "reference": None},
         "streams_in_log": rec.streams,
-        "notes": notes,
+        "notes": notes + ([f"state samples rejected: " + ", ".join(f"{k} {v}" for k, v in rec.rejected.items())]
+                          if rec.rejected else []),
+        "modes": [{"t": float(t), "mode": m} for t, m in rec.modes],
         "compare": cmp,
         "mass_estimate": float(log["m_hat"][-1]) if n else None,
         "inertia_estimate": [float(x) for x in log["I_hat"][-1]] if n else None,
