@@ -216,6 +216,19 @@ def logged_reference(rec: FlightRecord) -> Trajectory:
     return SampledTrajectory(t, p, v, a, yaw)
 
 
+def one_per_instant(times: np.ndarray, tol_s: float = 1e-6) -> np.ndarray:
+    """Indices of the states to step on, increasing: the last of each group logged at the same instant (a state
+    is assembled at each half of an attitude + position pair) and none that goes back in time."""
+    keep: list[int] = []
+    for i, t in enumerate(times):
+        if keep and t <= times[keep[-1]] + tol_s:
+            if t >= times[keep[-1]] - tol_s:
+                keep[-1] = i  # the same instant: the later state, completed by this message
+            continue
+        keep.append(i)
+    return np.asarray(keep, dtype=int)
+
+
 def replay_from_log(rec: FlightRecord, sc, *, mission=None) -> ReplayResult:
     """Replay anyone's log (see the module docstring); ``mission``: a loaded MissionFile, flown from the first
     logged state (a ``frame: home`` mission about the first logged position)."""
@@ -235,15 +248,23 @@ def replay_from_log(rec: FlightRecord, sc, *, mission=None) -> ReplayResult:
         ref_src, ref_t0 = f"the logged path (resampled at {PATH_RESAMPLE_HZ:g} Hz)", t0
         notes.append("no reference in the log (POSITION_TARGET_LOCAL_NED / trajectory_setpoint) and no "
                      "--mission: the reference is the logged path itself")
-    rate = rec.state_rate_hz()
-    if not rate > 0:
+    keep = one_per_instant(times)
+    if len(keep) < len(times):
+        notes.append(f"{len(times) - len(keep)} of {len(times)} logged states share their instant with the next one "
+                     "(two half-messages of one sample, e.g. attitude and position) or go back in time: one step "
+                     "per instant")
+    states = [rec.states[i] for i in keep]
+    times = times[keep]
+    dts = np.diff(times)
+    if not len(dts):
         raise ConfigError(f"{rec.source}: fewer than two states with distinct times: nothing to replay")
+    rate = float(1.0 / np.median(dts))
     sc = replace(sc, setup=replace(sc.setup, rate_hz=rate))
-    n = len(rec.states)
+    n = len(states)
     st = _Stepper(sc, n)
-    st.reset(rec.states[0])
+    st.reset(states[0])
     ref_p, ref_yaw = np.empty((n, 3)), np.empty(n)
-    for k, s in enumerate(rec.states):
+    for k, s in enumerate(states):
         ref = traj.sample(s.t - ref_t0)
         st.step(s.t, s, ref)
         ref_p[k], ref_yaw[k] = ref.p, ref.yaw
@@ -251,14 +272,15 @@ def replay_from_log(rec: FlightRecord, sc, *, mission=None) -> ReplayResult:
     thrust_l = np.full(n, np.nan)
     cmds = rec.commands
     if cmds is not None and len(cmds.t):
-        # the command in force at each state: the newest one logged at or before it (within 0.1 s)
-        j = np.searchsorted(cmds.state_index, np.arange(n), side="right") - 1
+        # the command in force at each step: the newest one logged at or before its state (within 0.1 s)
+        idx = np.where(cmds.state_index >= 0, np.searchsorted(keep, np.maximum(cmds.state_index, 0)), -1)
+        j = np.searchsorted(idx, np.arange(n), side="right") - 1
         ok = j >= 0
         jj = np.maximum(j, 0)
         ok &= np.abs(times - np.where(np.isfinite(cmds.t[jj]), cmds.t[jj], np.inf)) <= 0.1
         rates_l[ok] = cmds.rates[jj[ok]]
         thrust_l[ok] = [sc.thrust_model.to_newtons(u) if math.isfinite(u) else math.nan for u in cmds.thrust[jj[ok]]]
-    log = _assemble(times - t0, rec.states, ref_p, ref_yaw, st, rates_l, thrust_l)
+    log = _assemble(times - t0, states, ref_p, ref_yaw, st, rates_l, thrust_l)
     how = f"from the log alone: one step per state at {rate:.1f} Hz, reference {ref_src}"
     res = ReplayResult(log, _summary(rec, sc, log, how, notes, 0.0), rec, traj, ref_t0 - t0)
     res.summary["streams_used"]["reference"] = ref_src
@@ -304,5 +326,5 @@ def _summary(rec: FlightRecord, sc, log: dict, how: str, notes: list, predict_s:
     }
 
 
-__all__ = ["replay_as_flown", "replay_from_log", "path_reference", "logged_reference", "ReplayResult",
+__all__ = ["replay_as_flown", "replay_from_log", "one_per_instant", "path_reference", "logged_reference", "ReplayResult",
            "safety_limits"]

@@ -143,7 +143,10 @@ def test_a_tlog_written_by_another_tool_replays_and_names_its_streams(flight, ca
     assert any("no reference in the log" in n for n in s["notes"])
     assert s["rate_hz"] == pytest.approx(50.0, rel=0.1)
     assert s["streams_in_log"]["HEARTBEAT"] > 5
-    assert s["steps"] > 800 and np.isfinite(s["mass_estimate"])
+    # one step per sampled instant (attitude and position of one instant assemble two states: one step)
+    assert s["steps"] == pytest.approx(50.0 * s["duration_s"], rel=0.03)
+    assert any("share their instant" in n for n in s["notes"])
+    assert np.isfinite(s["mass_estimate"])
     # the logged path is the reference: a controller that tracks it commands close to hover thrust
     assert 2.0 < s["mass_estimate"] < 5.0
 
@@ -164,6 +167,13 @@ def test_refly_of_a_foreign_log_flies_its_path(flight, tmp_path, capsys):
     assert r["ok"] and r["points"] > 500
     assert r["position_rms_diff_m"] < 0.1  # the same circle flown again
     assert (tmp_path / "refly" / "reference.csv").is_file()
+
+
+def test_one_step_per_instant():
+    from offboard.replay.openloop import one_per_instant
+
+    t = np.array([0.0, 0.0, 0.02, 0.02, 0.04, 0.03, 0.06])
+    np.testing.assert_array_equal(one_per_instant(t), [1, 3, 4, 6])  # the later of a pair; never back in time
 
 
 def test_a_log_without_state_is_refused_naming_the_streams(tmp_path, capsys):
