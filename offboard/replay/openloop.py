@@ -30,8 +30,8 @@ from offboard.control.base import (REC_F, REC_IHAT, REC_LEN, REC_MHAT, REC_QD, R
 from offboard.control.registry import make_controller
 from offboard.mission.csv_traj import SampledTrajectory
 from offboard.replay.record import FlightRecord
-from offboard.runtime.loop import predict_state
-from offboard.runtime.safety import SafetyLimits, clamp_command
+from offboard.runtime.loop import predict_state, safe_command
+from offboard.runtime.safety import SafetyLimits, command_limits
 from offboard.state import Reference, VehicleState
 from offboard.trajectory import Shifted, Trajectory
 
@@ -56,14 +56,12 @@ class ReplayResult:
 
 def safety_limits(sc, stale_s: float = 0.2) -> SafetyLimits:
     """The clamp ``offboard fly`` applies to every command (offboard/runtime/app.py)."""
-    lim, tm = sc.setup.limits, sc.thrust_model
-    return SafetyLimits(stale_s=stale_s, rate_max_rad_s=tuple(min(r, 20.0) for r in lim.rate_max_rad_s),
-                        thrust_n=(max(0.0, lim.thrust_n[0]), min(lim.thrust_n[1], tm.max_thrust_n)))
+    return command_limits(sc.setup.limits, sc.thrust_model, stale_s=stale_s)
 
 
 class _Stepper:
-    """One controller, stepped like ControlLoop._fly_step (prediction, update, m_hat for the hover fallback,
-    clamp), recording every step."""
+    """One controller, stepped like ControlLoop._fly_step (prediction, update, then
+    :func:`~offboard.runtime.loop.safe_command`), recording every step."""
 
     def __init__(self, sc, n: int):
         self.sc = sc
@@ -83,14 +81,8 @@ class _Stepper:
             state = predict_state(state, predict_s)
             t += predict_s
         cmd = self.ctl.update(t, state, ref)
-        rec = cmd.rec
-        rates = cmd.rates if cmd.rates is not None else np.zeros(3)
-        m_hat = float(rec[REC_MHAT])
-        if m_hat > 0.0 and math.isfinite(m_hat):
-            self.m_hat = m_hat
-        hover = self.m_hat * self.sc.setup.gravity_m_s2
-        r, thrust, _, _ = clamp_command(rates, float(rec[REC_THRUST]), self.limits, hover)
-        self.rec[self.k] = rec[:REC_LEN]
+        r, thrust, self.m_hat, _, _ = safe_command(cmd, self.m_hat, self.sc.setup.gravity_m_s2, self.limits)
+        self.rec[self.k] = cmd.rec[:REC_LEN]
         self.rates[self.k] = r
         self.thrust[self.k] = thrust
         self.k += 1
@@ -316,7 +308,7 @@ def _summary(rec: FlightRecord, sc, log: dict, how: str, notes: list, predict_s:
         "streams_used": {"state": rec.state_source, "commands": rec.commands.source if rec.commands else None,
                          "reference": None},
         "streams_in_log": rec.streams,
-        "notes": notes + ([f"state samples rejected: " + ", ".join(f"{k} {v}" for k, v in rec.rejected.items())]
+        "notes": notes + (["state samples rejected: " + ", ".join(f"{k} {v}" for k, v in rec.rejected.items())]
                           if rec.rejected else []),
         "modes": [{"t": float(t), "mode": m} for t, m in rec.modes],
         "compare": cmp,

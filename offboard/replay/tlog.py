@@ -24,6 +24,7 @@ import numpy as np
 
 from offboard.config import ConfigError
 from offboard.link.convert import StateAssembler, decode_attitude_target
+from offboard.link.frames import to_mavlink_quat
 from offboard.link.profiles import profile_for_autopilot
 from offboard.math.rotations import quat_from_euler
 from offboard.replay.record import Commands, FlightRecord, LoggedReference
@@ -38,8 +39,7 @@ class _AttitudeAsQuaternion:
     """An ATTITUDE (Euler) message seen as ATTITUDE_QUATERNION, for logs that carry only the Euler form."""
 
     def __init__(self, msg):
-        q = quat_from_euler(msg.roll, msg.pitch, msg.yaw)  # scalar-last
-        self.q1, self.q2, self.q3, self.q4 = float(q[3]), float(q[0]), float(q[1]), float(q[2])
+        self.q1, self.q2, self.q3, self.q4 = to_mavlink_quat(quat_from_euler(msg.roll, msg.pitch, msg.yaw))
         self.rollspeed, self.pitchspeed, self.yawspeed = msg.rollspeed, msg.pitchspeed, msg.yawspeed
         self.time_boot_ms = msg.time_boot_ms
 

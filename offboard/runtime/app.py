@@ -41,7 +41,7 @@ from offboard.report.meta import setup_meta
 from offboard.runtime import loop as L
 from offboard.runtime.loop import ControlLoop
 from offboard.runtime.plan import build_plan
-from offboard.runtime.safety import SafetyLimits
+from offboard.runtime.safety import command_limits
 from offboard.runtime.sequence import FlightSequence, SequenceOptions
 from offboard.scenario import load_scenario
 from offboard.state import Reference, VehicleState
@@ -261,11 +261,9 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
     tlog = TlogWriter(run_dir / "flight.tlog")
     ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
     warm_up_controller(ctl)
-    lim = sc.setup.limits
     tm = sc.thrust_model
-    limits = SafetyLimits(stale_s=opts.stale_ms * 1e-3, fence_radius_m=opts.fence_radius_m, ceiling_m=opts.ceiling_m,
-                          rate_max_rad_s=tuple(min(r, 20.0) for r in lim.rate_max_rad_s),
-                          thrust_n=(max(0.0, lim.thrust_n[0]), min(lim.thrust_n[1], tm.max_thrust_n)))
+    limits = command_limits(sc.setup.limits, tm, stale_s=opts.stale_ms * 1e-3, fence_radius_m=opts.fence_radius_m,
+                            ceiling_m=opts.ceiling_m)
     profile = PROFILES[opts.personality] if url is not None and opts.connect is None else None
 
     def statustext(st):

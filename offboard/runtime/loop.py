@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from offboard.control.base import REC_E, REC_LEN, REC_MHAT, Controller
+from offboard.control.base import REC_E, REC_LEN, REC_MHAT, REC_THRUST, Controller
 from offboard.control.thrust_model import ThrustModel
 from offboard.runtime.safety import Fault, SafetyLimits, check_envelope, check_state, clamp_command
 from offboard.math.rotations import quat_from_axis_angle, quat_mul
@@ -51,6 +51,19 @@ COL_U, COL_AGE, COL_LAT, COL_CLAMP, COL_PLAN = _AFTER, _AFTER + 1, _AFTER + 2, _
 COL_REFUSED = slice(_AFTER + 5, _AFTER + 23)
 COL_TSTATE, COL_TXSEQ = _AFTER + 23, _AFTER + 24
 ROW_LEN = _AFTER + 25
+
+
+def safe_command(cmd, m_hat_prev: float, gravity_m_s2: float, limits):
+    """What leaves for a controller's Command: (rates [rad/s], thrust [N], m_hat [kg], clamped, replaced) --
+    clamped into ``limits``; a non-finite command replaced by zero rates and the hover thrust of the newest
+    valid mass estimate (``m_hat_prev`` when this command has none: a controller without an estimate reports 0)."""
+    rec = cmd.rec
+    rates = cmd.rates if cmd.rates is not None else np.zeros(3)
+    m_hat = float(rec[REC_MHAT])
+    if not (m_hat > 0.0 and math.isfinite(m_hat)):
+        m_hat = m_hat_prev
+    r, thrust, clamped, replaced = clamp_command(rates, float(rec[REC_THRUST]), limits, m_hat * gravity_m_s2)
+    return r, thrust, m_hat, clamped, replaced
 
 
 def predict_state(state: VehicleState, tau: float) -> VehicleState:
@@ -349,12 +362,9 @@ class ControlLoop:
         ref: Reference = self.plan.sample(tp)
         cmd = self.controller.update(t, state, ref)
         rec = cmd.rec
-        rates = cmd.rates if cmd.rates is not None else np.zeros(3)
-        m_hat = float(rec[REC_MHAT])
-        if m_hat > 0.0 and math.isfinite(m_hat):  # (a controller without an estimate reports 0)
-            self.m_hat = m_hat
+        r, thrust, self.m_hat, clamped, replaced = safe_command(cmd, self.m_hat, self.controller.setup.gravity_m_s2,
+                                                                self.limits)
         self._hover_n = self.m_hat * self.controller.setup.gravity_m_s2
-        r, thrust, clamped, replaced = clamp_command(rates, float(rec[0]), self.limits, self._hover_n)
         st = self.stats
         st.clamped += clamped
         st.replaced += replaced

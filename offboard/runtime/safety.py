@@ -99,6 +99,14 @@ def check_plan(points: np.ndarray, home, limits: SafetyLimits, margin: float = 0
     return None
 
 
+def command_limits(controller_limits, thrust_model, **kw) -> SafetyLimits:
+    """The clamp on every command that leaves: the controller's rate limits (at most 20 rad/s) and its thrust
+    range within what the thrust model can give; ``kw``: the other SafetyLimits fields."""
+    lim, tm = controller_limits, thrust_model
+    return SafetyLimits(rate_max_rad_s=tuple(min(r, 20.0) for r in lim.rate_max_rad_s),
+                        thrust_n=(max(0.0, lim.thrust_n[0]), min(lim.thrust_n[1], tm.max_thrust_n)), **kw)
+
+
 def clamp_command(rates, thrust_n: float, limits: SafetyLimits, hover_n: float):
     """(rates, thrust_n, clamped, replaced): rates clipped per axis, thrust into limits.thrust_n; a non-finite
     command is replaced by zero rates and `hover_n`."""
