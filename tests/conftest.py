@@ -4,3 +4,43 @@ from hypothesis import settings
 
 settings.register_profile("offboard", deadline=None, max_examples=100)
 settings.load_profile("offboard")
+
+
+# ---- the real autopilots of ../shared/sitl (or $OFFBOARD_SITL_DIR): one boot per autopilot per session ----
+# Tests that fly them use these fixtures; they skip with the reason when the binaries are absent.
+# $OFFBOARD_SITL_INSTANCE shifts the port set (PX4 -i N, ArduCopter -I N) so that two checkouts can test at once.
+import os  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+from real_sitl import RealSITL, skip_reason  # noqa: E402
+
+
+def real_sitl_instance() -> int:
+    return int(os.environ.get("OFFBOARD_SITL_INSTANCE", "0"))
+
+
+def _session_sitl(kind: str):
+    why = skip_reason(kind)
+    if why:
+        pytest.skip(why)
+    sitl = RealSITL(kind, instance=real_sitl_instance()).start()
+    try:
+        yield sitl
+    finally:
+        sitl.stop()
+
+
+@pytest.fixture(scope="session")
+def real_px4():
+    """Real PX4 v1.15 SIH, started once for the session (not yet ready to arm: ~35-40 s of EKF/GPS boot)."""
+    yield from _session_sitl("px4")
+
+
+@pytest.fixture(scope="session")
+def real_arducopter():
+    """Real ArduCopter SITL, started once for the session (GUIDED arming possible ~43 s after start)."""
+    yield from _session_sitl("arducopter")
