@@ -44,6 +44,12 @@ from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi, skew
 from offboard.math.small import dot3, mm3, mtv3, mv3
 from offboard.state import Reference, VehicleState
 
+# layout of the kernel's parameter array ``par`` (one place; the class fills it, the kernel reads it)
+P_C, P_KS, P_KQ, P_GAMMA, P_ALPHA, P_SMAX, P_CPL, P_G = 0, 1, 2, 3, 4, 5, 6, 7
+P_ADAPT_M, P_ADAPT_I, P_M_LO, P_M_HI, P_I_LO, P_I_HI, P_TORQUE, P_DT = 8, 9, 10, 11, 12, 13, 14, 15
+P_KOM, P_KB = 16, 19  # per-axis k_omega, k_beta: par[P_KOM:P_KOM + 3], par[P_KB:P_KB + 3]
+P_LEN = 22
+
 # layout of the kernel's flat output array
 # out[0:37] is the diagnostics record (offboard/control/base.py REC_*)
 # out[37:52] internals: Omega_d, Omega_d_dot (desired frame), beta, beta_dot, F_dot
@@ -55,15 +61,19 @@ class ASMCGains:
 
     c [1/s]: sliding-surface slope; k_s [N s/m]: position gain; k_omega [N m s]: attitude-rate gain;
     k_q [N m]: attitude gain; k_beta [1/s]: attitude-error rate gain; gamma: mass adaptation gain;
+    k_beta and k_omega are a scalar or per body axis [roll, pitch, yaw] (a diagonal gain keeps the Lyapunov
+    terms -q~^T K_beta q~ and -X^T K_omega X negative definite, docs/theory.md); k_q stays scalar: it
+    weighs the attitude term k_q [q~^T q~ + (1 - eta~)^2] of V, whose derivative is k_q q~^T Omega~ only
+    for a scalar weight;
     alpha: inertia adaptation gain; s_max [m/s]: bound on |S| where it enters F and beta (inf = off);
     coupling_max [rad/s]: bound on |(T/k_q) Pi^T S| (inf = off); adapt: false gives the fixed-parameter SMC.
     """
 
     c: float = 0.2
     k_s: float = 10.0
-    k_omega: float = 15.0
+    k_omega: float | tuple[float, float, float] = 15.0
     k_q: float = 15.0
-    k_beta: float = 10.0
+    k_beta: float | tuple[float, float, float] = 10.0
     gamma: float = 2.0
     alpha: float = 4.0
     s_max: float = math.inf
@@ -84,12 +94,21 @@ class ASMCGains:
                 return math.inf
             return sec.positive(key)
 
+        def per_axis(key, default):
+            """A positive scalar, or a list [roll, pitch, yaw] of positive numbers."""
+            v = sec.raw(key, None)
+            if v is None:
+                return default
+            if isinstance(v, (list, tuple)):
+                return tuple(sec.vector(key, 3, positive=True))
+            return sec.positive(key)
+
         return ASMCGains(
             c=sec.positive("c", d.c),
             k_s=sec.positive("k_s", d.k_s),
-            k_omega=sec.positive("k_omega", d.k_omega),
+            k_omega=per_axis("k_omega", d.k_omega),
             k_q=sec.positive("k_q", d.k_q),
-            k_beta=sec.positive("k_beta", d.k_beta),
+            k_beta=per_axis("k_beta", d.k_beta),
             gamma=sec.number("gamma", d.gamma, lo=0.0),
             alpha=sec.number("alpha", d.alpha, lo=0.0),
             s_max=opt_inf("s_max"),
@@ -100,15 +119,16 @@ class ASMCGains:
 
 @njit(cache=True)
 def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
-    """One ASMC update.  rd: the reference sample [p; v; a; j; s] (5, 3); par = [c, k_s, k_omega, k_q,
-    k_beta, gamma, alpha, s_max, coupling_max, g, adapt_m, adapt_I, m_lo, m_hi, I_lo, I_hi, torque_mode, dt];
+    """One ASMC update.  rd: the reference sample [p; v; a; j; s] (5, 3); par: parameters (layout P_* above);
     lim = [t_min, t_max, tilt_max, rate_max x3, torque_max x3]; est = [m_hat, I1, I2, I3], updated IN PLACE
     by the adaptation laws.  Returns the output array (record + internals)."""
     rp, rv, ra, rj, rs = rd[0], rd[1], rd[2], rd[3], rd[4]
-    torque_mode = par[16] > 0.5
-    dt = par[17]
-    c, k_s, k_om, k_q, k_b, gam, alp, s_max, cpl_max, g = (par[0], par[1], par[2], par[3], par[4], par[5],
-                                                            par[6], par[7], par[8], par[9])
+    torque_mode = par[P_TORQUE] > 0.5
+    dt = par[P_DT]
+    c, k_s, k_q, gam, alp, s_max, cpl_max, g = (par[P_C], par[P_KS], par[P_KQ], par[P_GAMMA], par[P_ALPHA],
+                                                par[P_SMAX], par[P_CPL], par[P_G])
+    k_om = par[P_KOM:P_KOM + 3]  # per body axis
+    k_b = par[P_KB:P_KB + 3]
     m_hat = est[0]
     I_hat = est[1:4]
     yaw3 = np.array((yaw, yaw_rate, yaw_acc))
@@ -120,8 +140,8 @@ def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
     ed = v - rv
     S = c * e + ed
     h = c * ed + g * e3 - ra
-    mdot = gam * dot3(S, h) if par[10] > 0.5 else 0.0
-    if (m_hat >= par[13] and mdot > 0.0) or (m_hat <= par[12] and mdot < 0.0):
+    mdot = gam * dot3(S, h) if par[P_ADAPT_M] > 0.5 else 0.0
+    if (m_hat >= par[P_M_HI] and mdot > 0.0) or (m_hat <= par[P_M_LO] and mdot < 0.0):
         mdot = 0.0  # Proj (A4)
 
     # thrust from the value of F (needed by the model acceleration)
@@ -206,17 +226,17 @@ def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
     new_est = est  # updated in place
     adapting_m = False
     adapting_I = False
-    if not saturated and par[10] > 0.5:
-        lo = np.array((par[12],))
-        hi = np.array((par[13],))
+    if not saturated and par[P_ADAPT_M] > 0.5:
+        lo = np.array((par[P_M_LO],))
+        hi = np.array((par[P_M_HI],))
         new_est[0:1] = projected_step(est[0:1], np.array((mdot,)), dt, lo, hi)
         adapting_m = mdot != 0.0
-    if not saturated and torque_mode and par[11] > 0.5:
+    if not saturated and torque_mode and par[P_ADAPT_I] > 0.5:
         wsx = cross(w, X)
         # diag(Omega) S(Omega)^T X = Omega * (X x Omega) = -Omega * (Omega x X)
         Idot = -alp * (-w * wsx - X * a_t + X * dwd_b + X * beta_d)
-        lo3 = np.full(3, par[14])
-        hi3 = np.full(3, par[15])
+        lo3 = np.full(3, par[P_I_LO])
+        hi3 = np.full(3, par[P_I_HI])
         new_est[1:4] = projected_step(est[1:4], Idot, dt, lo3, hi3)
         adapting_I = True
 
@@ -257,13 +277,16 @@ class ASMC(Controller):
             self.gains = ASMCGains.from_section(gains, adapt_default=self.adaptive)
         gn = self.gains
         lim = setup.limits
-        self._par = np.array([
-            gn.c, gn.k_s, gn.k_omega, gn.k_q, gn.k_beta, gn.gamma, gn.alpha, gn.s_max, gn.coupling_max,
-            setup.gravity_m_s2, 1.0 if gn.adapt else 0.0, 1.0 if gn.adapt else 0.0,
-            setup.mass_bounds_kg[0], setup.mass_bounds_kg[1],
-            setup.inertia_bounds_kg_m2[0], setup.inertia_bounds_kg_m2[1],
-            1.0 if setup.output == "torque" else 0.0, setup.dt,
-        ])
+        par = np.zeros(P_LEN)
+        par[P_C], par[P_KS], par[P_KQ], par[P_GAMMA], par[P_ALPHA] = gn.c, gn.k_s, gn.k_q, gn.gamma, gn.alpha
+        par[P_SMAX], par[P_CPL], par[P_G] = gn.s_max, gn.coupling_max, setup.gravity_m_s2
+        par[P_ADAPT_M] = par[P_ADAPT_I] = 1.0 if gn.adapt else 0.0
+        par[P_M_LO], par[P_M_HI] = setup.mass_bounds_kg
+        par[P_I_LO], par[P_I_HI] = setup.inertia_bounds_kg_m2
+        par[P_TORQUE], par[P_DT] = (1.0 if setup.output == "torque" else 0.0), setup.dt
+        par[P_KOM:P_KOM + 3] = gn.k_omega  # a scalar broadcasts to the three axes
+        par[P_KB:P_KB + 3] = gn.k_beta
+        self._par = par
         self._lim = np.array([lim.thrust_n[0], lim.thrust_n[1], lim.tilt_max_rad, *lim.rate_max_rad_s,
                               *lim.torque_max_nm], dtype=np.float64)
         self._torque_mode = setup.output == "torque"

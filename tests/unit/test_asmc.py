@@ -1,11 +1,12 @@
 """The ASMC in closed loop with the paper's ideal plant: Lyapunov decrease, adaptation, no unwinding, limits."""
 
 import math
+import re
 
 import numpy as np
 import pytest
 
-from offboard.control.asmc import ASMC, ASMCGains, SMC
+from offboard.control.asmc import ASMC, P_KQ, ASMCGains, SMC
 from offboard.control.base import ControllerSetup, Limits
 from offboard.math.rotations import quat_from_axis_angle, quat_from_yaw
 from offboard.state import Reference, VehicleState
@@ -63,7 +64,7 @@ def test_the_lyapunov_check_can_fail():
     and the torque law as -k_q q~) the sampled V grows (and the flight diverges)."""
     traj = PaperTrajectory()
     ctl = ASMC(setup(), TABLE1)
-    ctl._par[3] = -15.0
+    ctl._par[P_KQ] = -15.0
     hist = fly(ctl, traj.sample, 3.0)
     V = np.array([lyapunov(c.diag, TABLE1) for c, _ in hist])
     dV = np.diff(V)
@@ -191,3 +192,32 @@ def test_nan_free_from_a_far_start_with_bounds():
     cmd = ctl.update(0.0, st, PaperTrajectory().sample(0.0))
     assert np.all(np.isfinite(cmd.rates)) and 1.0 <= cmd.thrust_n <= 90.0
     assert np.linalg.norm(ctl.internals["beta"] + 10 * cmd.diag.q_err[:3]) <= 2.0 + 1e-9
+
+
+def test_per_axis_attitude_gains_parse_and_act_per_axis():
+    """k_beta and k_omega take a scalar or [roll, pitch, yaw]; a list of equal values is the scalar law bit for
+    bit, and a per-axis value changes only its axis of beta (A9) and of the torque's -k_Omega X (A10)."""
+    from offboard.config import ConfigError, Section
+    sec = Section({"k_beta": [20, 20, 5], "k_omega": 12}, "t.yaml", "controller.gains.asmc")
+    g = ASMCGains.from_section(sec)
+    assert g.k_beta == (20.0, 20.0, 5.0) and g.k_omega == 12.0
+    for bad, field in (({"k_beta": [1, 2]}, "k_beta"), ({"k_omega": [1, -2, 3]}, "k_omega[1]"),
+                       ({"k_beta": -1}, "k_beta")):
+        with pytest.raises(ConfigError, match=re.escape(f"controller.gains.asmc.{field}")):
+            ASMCGains.from_section(Section(bad, "t.yaml", "controller.gains.asmc"))
+    st = VehicleState.make(p=(0.5, 0.2, -4.8), v=(1, 0, 0), q=quat_from_axis_angle(np.array([1.0, 1.0, 0.3]), 0.3),
+                           w=(0.3, -0.2, 0.1))
+    ref = PaperTrajectory().sample(1.0)
+    base = dict(c=2.0, k_s=20, k_q=15, gamma=2, alpha=4)
+    a = ASMC(setup(), ASMCGains(k_beta=10, k_omega=15, **base))
+    b = ASMC(setup(), ASMCGains(k_beta=(10, 10, 10), k_omega=(15, 15, 15), **base))
+    ca, cb = a.update(1.0, st, ref), b.update(1.0, st, ref)
+    assert np.array_equal(ca.rec, cb.rec, equal_nan=True) and np.array_equal(a._est, b._est)
+    c = ASMC(setup(), ASMCGains(k_beta=(10, 10, 3), k_omega=(15, 15, 4), **base))
+    cc = c.update(1.0, st, ref)
+    qv = ca.diag.q_err[:3]
+    dbeta = c.internals["beta"] - a.internals["beta"]
+    np.testing.assert_allclose(dbeta, [0, 0, 7 * qv[2]], atol=1e-12)  # -k_beta q~ on yaw only
+    # torque: yaw row differs by -(k_om X) and the I beta_dot change; roll/pitch rows equal
+    np.testing.assert_allclose(cc.torque[:2], ca.torque[:2], atol=1e-12)
+    assert abs(cc.torque[2] - ca.torque[2]) > 1e-6
