@@ -17,7 +17,8 @@ controller:
     inertia_kg_m2: [0.02, 0.08]
   limits: {}                                 # the paper's plant has no actuator limits
   gains:
-    asmc: {c: 0.2, k_s: 10, k_omega: 15, k_q: 15, k_beta: 10, gamma: 2, alpha: 4}   # Table 1
+    # Table 1; the paper's law has no force-disturbance or drag estimate (gamma_d = gamma_drag = 0)
+    asmc: {c: 0.2, k_s: 10, k_omega: 15, k_q: 15, k_beta: 10, gamma: 2, alpha: 4, gamma_d: 0, gamma_drag: 0}
     smc:  {c: 0.2, k_s: 10, k_omega: 15, k_q: 15, k_beta: 10}                       # same law, no adaptation
     # The paper gives no gains for its baselines: ours (the defaults in offboard/control/*.py), tuned to the
     # ASMC's bandwidth with integral action (without it the mass error leaves ~0.06-0.09 m; docs/paper_reproduction.md).

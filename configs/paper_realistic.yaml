@@ -11,7 +11,7 @@ controller:
   output: rates
   rate_hz: 250
   nominal: {mass_kg: 3.0, inertia_kg_m2: [0.039, 0.039, 0.039], gravity_m_s2: 9.8}
-  bounds: {mass_kg: [2.0, 5.0], inertia_kg_m2: [0.02, 0.08]}
+  bounds: {mass_kg: [2.0, 5.0], inertia_kg_m2: [0.02, 0.08], force_disturbance_n: 10.0, drag_n_s_m: [0.0, 2.0]}
   limits:
     thrust_n: [3.0, 92.0]                    # 4 x 25 N motors, 8 N kept for attitude control
     tilt_max_deg: 65                         # the mission needs ~55 deg at its acceleration peaks
@@ -22,7 +22,12 @@ controller:
     # estimate feeds the rate loop's lag back into thrust. s_max = 1 m/s and coupling_max = 1 rad/s act only
     # off the path: a 1 m step is then flown at ~1 m/s and < 40 deg of tilt instead of bang-bang at the rate
     # limit (with s_max 4 / coupling_max 3 a diagonal 1 m step ends in a limit cycle; tests/e2e/test_sim.py).
-    asmc: {c: 3.0, k_s: 20, k_omega: 15, k_q: 15, k_beta: 20, gamma: 0.5, alpha: 4, s_max: 1.0, coupling_max: 1.0}
+    # gamma_d, gamma_drag: the force-disturbance and drag estimates (docs/theory.md A13-A15). They take up the
+    # airframe's drag and the rate loop's lag, which are correlated with the velocity: with them the mass
+    # estimate may be faster (gamma 1 instead of 0.5) and the max error after settling drops from 0.024 m to
+    # 0.015 m. gamma_drag is small because the drag law's rate scales with |v|^2 (8 m/s peaks here).
+    asmc: {c: 3.0, k_s: 20, k_omega: 15, k_q: 15, k_beta: 20, gamma: 1.0, alpha: 4, s_max: 1.0, coupling_max: 1.0,
+           gamma_d: 20, gamma_drag: 0.5}
     smc:  {c: 3.0, k_s: 20, k_omega: 15, k_q: 15, k_beta: 20, s_max: 1.0, coupling_max: 1.0}
     # baselines: the ideal-plant gains, with the attitude gain of each re-tuned for this rate loop (best of a
     # small sweep each, the same effort as for the ASMC; see docs/paper_reproduction.md)

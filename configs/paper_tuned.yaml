@@ -15,7 +15,10 @@ controller:
     # k_s / m ~ 9 1/s makes S converge faster than e; k_beta doubles the attitude bandwidth.
     # s_max [m/s] and coupling_max [rad/s] bound the law only far from the path (docs/theory.md): they cut
     # the start transient from 504 N / 6600 N m to 240 N / 330 N m and cost 0.2 s of settling.
-    asmc: {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 20, gamma: 2, alpha: 4, s_max: 4.0, coupling_max: 3.0}
+    # no force/drag estimate (gamma_d = gamma_drag = 0): the ideal plant has neither drag nor wind, and the
+    # estimates would only learn the start's transient (settling 1.7 s -> 2.4 s with the defaults)
+    asmc: {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 20, gamma: 2, alpha: 4, s_max: 4.0, coupling_max: 3.0,
+           gamma_d: 0, gamma_drag: 0}
     smc:  {c: 3.0, k_s: 30, k_omega: 15, k_q: 15, k_beta: 20, s_max: 4.0, coupling_max: 3.0}
     pid: {pos_p: 2.3, vel_p: 13, vel_i: 40, att_p: 10, rate_p: 100, rate_i: 50}
     backstepping: {c1: 6, c2: 10, lam: 9, c3: 20, k_q: 200, c4: 100}

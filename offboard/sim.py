@@ -15,13 +15,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from offboard.control.base import (REC_F, REC_IHAT, REC_LEN, REC_MHAT, REC_QD, REC_QERR, REC_RATES, REC_S,
-                                   REC_THRUST, REC_THRUST_SAT, REC_TORQUE, REC_TORQUE_SAT, REC_X, Controller)
+from offboard.control.base import REC_FIELDS, REC_LEN, REC_RATES, REC_THRUST, REC_TORQUE, Controller
 from offboard.control.registry import make_controller
 from offboard.metrics import tracking_metrics
 from offboard.scenario import Scenario
 from offboard.state import VehicleState
-from offboard.math.rotations import quat_to_euler
+from offboard.math.rotations import quat_to_euler, rot_bi
 from offboard.trajectory import Shifted, join_section, make_trajectory, with_join
 from sitl_mock.plant import SensorNoise, Wind, paper_disturbance
 from sitl_mock.vehicle import SimVehicle
@@ -29,10 +28,6 @@ from sitl_mock.vehicle import SimVehicle
 DIVERGENCE_M = 50.0  # |e| beyond this is a divergence, the run stops
 
 STATE_FIELDS = {"p": slice(0, 3), "v": slice(3, 6), "q": slice(6, 10), "w": slice(10, 13)}
-REC_FIELDS = {  # decoded from the controller's diagnostics record (offboard/control/base.py)
-    "S": REC_S, "X": REC_X, "q_err": REC_QERR, "q_d": REC_QD, "F": REC_F, "m_hat": REC_MHAT, "I_hat": REC_IHAT,
-    "thrust_n": REC_THRUST, "rates_cmd": REC_RATES, "flags": slice(REC_THRUST_SAT, REC_TORQUE_SAT + 1),
-}
 DIVERGENCE_CHECK_EVERY = 10  # steps
 
 
@@ -106,13 +101,31 @@ def build_controller(sc: Scenario, name: str | None = None) -> Controller:
     return make_controller(name, sc.setup, sc.gains.get(name))
 
 
+def force_metrics(log: dict, sc: Scenario) -> dict:
+    """The force-disturbance and drag estimates against the truth, over the second half of the run: the mean
+    of d_hat [N] (NED) beside the mean true external force (wind share of the drag + d(t)), the final drag
+    estimate [N s/m] (world axes) beside the vehicle's drag (body axes)."""
+    t = log["t"]
+    if len(t) == 0:
+        return {}
+    half = t >= 0.5 * t[-1]
+    return {
+        "force_estimate_mean_n": [float(x) for x in np.mean(log["d_hat"][half], axis=0)],
+        "true_force_mean_n": [float(x) for x in np.mean(log["force_true_n"][half], axis=0)],
+        "drag_estimate_n_s_m": [float(x) for x in log["drag_hat"][-1]],
+        "true_drag_n_s_m": list(sc.vehicle.drag_n_s_m),
+    }
+
+
 def simulate(sc: Scenario) -> SimResult:
     """Fly scenario `sc` (its controller, disturbance, duration) and return the log and the metrics.
 
     The log holds, at the controller rate, the TRUE vehicle state (p, v, q, w), the reference (p_ref, yaw_ref),
-    the true error e = p - p_ref, the controller's record (S, X, q_err, q_d, F, m_hat, I_hat, thrust_n,
-    rates_cmd, saturation flags) and the torque the vehicle actually applied (torque_nm).  The loop copies
-    whole records (one row per step) and names the columns at the end: logging costs ~1 us per step.
+    the true error e = p - p_ref, the controller's record (S, X, q_err, q_d, F, m_hat, I_hat, d_hat, drag_hat,
+    thrust_n, rates_cmd, saturation flags: offboard/control/base.py REC_FIELDS), the torque the vehicle actually
+    applied (torque_nm) and the true external force d_hat estimates (force_true_n [N], NED: the wind's share of
+    the drag plus d(t)).  The loop copies whole records (one row per step) and names the columns at the end:
+    logging costs ~1 us per step.
     """
     wall0 = time.perf_counter()
     traj = build_reference(sc)
@@ -130,6 +143,11 @@ def simulate(sc: Scenario) -> SimResult:
     ref_log = np.full((n, 4), np.nan)
     rec_log = np.full((n, REC_LEN), np.nan)
     tq_log = np.full((n, 3), np.nan)
+    # the true external force the ASMC's d_hat estimates: the wind's share of the drag, R D R^T w, plus d(t)
+    dist = vehicle.plant.disturbance
+    track_force = sc.wind is not None or dist is not None
+    drag_b = np.asarray(sc.vehicle.drag_n_s_m, dtype=float)
+    fx_log = np.zeros((n, 3))
     failure = None
     drop = sc.payload_drop
     k_drop = math.ceil(drop["time_s"] / dt - 1e-9) if drop is not None else -1  # the step the payload leaves at
@@ -153,6 +171,13 @@ def simulate(sc: Scenario) -> SimResult:
         rec_log[k] = rec[:REC_LEN]
         if k == k_drop:
             vehicle.set_mass(vehicle.mass_kg - drop["mass_kg"])
+        if track_force:
+            fk = fx_log[k]
+            if sc.wind is not None:
+                Rk = rot_bi(xk[6:10])
+                fk[:] = Rk @ (drag_b * (Rk.T @ plant.wind.velocity()))
+            if dist is not None:
+                fk += dist(t)
         vehicle.advance(dt)
         tq_log[k] = plant.applied_torque_nm
         if not math.isfinite(rec[REC_THRUST]):
@@ -176,6 +201,7 @@ def simulate(sc: Scenario) -> SimResult:
     for name, sl in REC_FIELDS.items():
         log[name] = rec_log[:k, sl]
     log["torque_nm"] = tq_log[:k]
+    log["force_true_n"] = fx_log[:k]
     err = np.linalg.norm(log["e"], axis=1)
     m = tracking_metrics(log["t"], err, log["thrust_n"], log["torque_nm"], sc.duration_s)
     if failure is not None:
@@ -193,6 +219,7 @@ def simulate(sc: Scenario) -> SimResult:
         "inertia_estimate": [float(x) for x in log["I_hat"][-1]] if k else None,
         "true_mass_kg": vehicle.mass_kg,  # at the end (after a payload drop)
         "true_inertia_kg_m2": list(sc.vehicle.inertia_kg_m2),
+        **force_metrics(log, sc),
         "saturation_fraction": {
             name: float(np.mean(log["flags"][:, i] > 0.5)) if k else 0.0
             for i, name in enumerate(("thrust", "tilt", "rate", "torque"))

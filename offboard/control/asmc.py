@@ -35,11 +35,11 @@ import numpy as np
 from numba import njit
 
 from offboard.config import Section
-from offboard.control.base import Command, Controller, ControllerSetup
-from offboard.control.record import write_status
+from offboard.control.base import REC_LEN, Command, Controller, ControllerSetup
+from offboard.control.record import write_force_estimates, write_status
 from offboard.control.saturation import clamp_body_rates, clamp_each
 from offboard.control.thrust_attitude import force_to_attitude, jet_clip_norm, limit_force
-from offboard.math.projection import projected_step
+from offboard.math.projection import proj, projected_step
 from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi, skew
 from offboard.math.small import dot3, mm3, mtv3, mv3
 from offboard.state import Reference, VehicleState
@@ -48,11 +48,18 @@ from offboard.state import Reference, VehicleState
 P_C, P_KS, P_KQ, P_GAMMA, P_ALPHA, P_SMAX, P_CPL, P_G = 0, 1, 2, 3, 4, 5, 6, 7
 P_ADAPT_M, P_ADAPT_I, P_M_LO, P_M_HI, P_I_LO, P_I_HI, P_TORQUE, P_DT = 8, 9, 10, 11, 12, 13, 14, 15
 P_KOM, P_KB = 16, 19  # per-axis k_omega, k_beta: par[P_KOM:P_KOM + 3], par[P_KB:P_KB + 3]
-P_LEN = 22
+P_GAMMA_D, P_GAMMA_DRAG, P_D_MAX, P_DRAG_LO, P_DRAG_HI = 22, 23, 24, 27, 28  # d_hat bound: par[P_D_MAX:+3]
+P_LEN = 29
+
+# layout of the estimate vector ``est`` (updated in place by the adaptation laws)
+E_M, E_I, E_D, E_DRAG = 0, 1, 4, 7  # m_hat; I_hat [E_I:E_I+3]; d_hat [E_D:E_D+3]; D_hat [E_DRAG:E_DRAG+3]
+E_LEN = 10
 
 # layout of the kernel's flat output array
-# out[0:37] is the diagnostics record (offboard/control/base.py REC_*)
-# out[37:52] internals: Omega_d, Omega_d_dot (desired frame), beta, beta_dot, F_dot
+# out[0:REC_LEN] is the diagnostics record (offboard/control/base.py REC_*)
+# out[O_WD:O_LEN] internals: Omega_d, Omega_d_dot (desired frame), beta, beta_dot, F_dot
+O_WD = REC_LEN
+O_LEN = O_WD + 15
 
 
 @dataclass(frozen=True)
@@ -66,7 +73,11 @@ class ASMCGains:
     weighs the attitude term k_q [q~^T q~ + (1 - eta~)^2] of V, whose derivative is k_q q~^T Omega~ only
     for a scalar weight;
     alpha: inertia adaptation gain; s_max [m/s]: bound on |S| where it enters F and beta (inf = off);
-    coupling_max [rad/s]: bound on |(T/k_q) Pi^T S| (inf = off); adapt: false gives the fixed-parameter SMC.
+    coupling_max [rad/s]: bound on |(T/k_q) Pi^T S| (inf = off); adapt: false gives the fixed-parameter SMC
+    (no estimate moves).
+    gamma_d [N s/m per s = kg/s^2]: adaptation gain of the world-frame force estimate d_hat (A14);
+    gamma_drag [kg/m^2]: adaptation gain of the linear-drag estimate D_hat (A15); 0 keeps the estimate at its
+    nominal value (docs/theory.md, "Force disturbance and drag").
     """
 
     c: float = 0.2
@@ -79,13 +90,15 @@ class ASMCGains:
     s_max: float = math.inf
     coupling_max: float = math.inf
     adapt: bool = True
+    gamma_d: float = 5.0
+    gamma_drag: float = 1.0
 
     @staticmethod
     def from_section(sec: Section | None, adapt_default: bool = True) -> "ASMCGains":
         if sec is None:
             return ASMCGains(adapt=adapt_default)
         sec.check_keys({"c", "k_s", "k_omega", "k_q", "k_beta", "gamma", "alpha", "s_max", "coupling_max",
-                        "adapt"})
+                        "adapt", "gamma_d", "gamma_drag"})
         d = ASMCGains()
 
         def opt_inf(key):
@@ -114,14 +127,16 @@ class ASMCGains:
             s_max=opt_inf("s_max"),
             coupling_max=opt_inf("coupling_max"),
             adapt=sec.boolean("adapt", adapt_default),
+            gamma_d=sec.number("gamma_d", d.gamma_d, lo=0.0),
+            gamma_drag=sec.number("gamma_drag", d.gamma_drag, lo=0.0),
         )
 
 
 @njit(cache=True)
 def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
     """One ASMC update.  rd: the reference sample [p; v; a; j; s] (5, 3); par: parameters (layout P_* above);
-    lim = [t_min, t_max, tilt_max, rate_max x3, torque_max x3]; est = [m_hat, I1, I2, I3], updated IN PLACE
-    by the adaptation laws.  Returns the output array (record + internals)."""
+    lim = [t_min, t_max, tilt_max, rate_max x3, torque_max x3]; est: the estimates (layout E_* above), updated
+    IN PLACE by the adaptation laws.  Returns the output array (record + internals)."""
     rp, rv, ra, rj, rs = rd[0], rd[1], rd[2], rd[3], rd[4]
     torque_mode = par[P_TORQUE] > 0.5
     dt = par[P_DT]
@@ -129,51 +144,75 @@ def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
                                                 par[P_SMAX], par[P_CPL], par[P_G])
     k_om = par[P_KOM:P_KOM + 3]  # per body axis
     k_b = par[P_KB:P_KB + 3]
-    m_hat = est[0]
-    I_hat = est[1:4]
+    m_hat = est[E_M]
+    I_hat = est[E_I:E_I + 3]
+    d_hat = est[E_D:E_D + 3]
+    D_hat = est[E_DRAG:E_DRAG + 3]
+    adapt_on = par[P_ADAPT_M] > 0.5
+    d_max = par[P_D_MAX:P_D_MAX + 3]
+    d_lo = -d_max
+    D_lo = np.full(3, par[P_DRAG_LO])
+    D_hi = np.full(3, par[P_DRAG_HI])
     yaw3 = np.array((yaw, yaw_rate, yaw_acc))
-    out = np.zeros(52)
+    out = np.zeros(O_LEN)
     e3 = np.array((0.0, 0.0, 1.0))
 
-    # ---- position loop (A1-A4)
+    # ---- position loop (A1-A4, A13-A15)
     e = p - rp
     ed = v - rv
     S = c * e + ed
     h = c * ed + g * e3 - ra
-    mdot = gam * dot3(S, h) if par[P_ADAPT_M] > 0.5 else 0.0
+    mdot = gam * dot3(S, h) if adapt_on else 0.0
     if (m_hat >= par[P_M_HI] and mdot > 0.0) or (m_hat <= par[P_M_LO] and mdot < 0.0):
         mdot = 0.0  # Proj (A4)
+    # (A14) d_hat_dot = Proj(gamma_d S), (A15) D_hat_dot = Proj(-gamma_drag S (.) v), as used by the derivatives
+    ddot = proj(d_hat, par[P_GAMMA_D] * S, d_lo, d_max) if adapt_on else np.zeros(3)
+    Ddot = proj(D_hat, -par[P_GAMMA_DRAG] * S * v, D_lo, D_hi) if adapt_on else np.zeros(3)
+    # the estimated non-gravity force besides thrust: d_hat - D_hat (.) v  (A13)
+    fd = d_hat - D_hat * v
 
     # thrust from the value of F (needed by the model acceleration)
     Sj = np.zeros((3, 3))
     Sj[0] = S
     Sb0, s_sat = jet_clip_norm(Sj, s_max)
+    if s_sat:  # d_hat and D_hat hold while |S| > s_max (below): their derivatives in the model are zero too
+        ddot = np.zeros(3)
+        Ddot = np.zeros(3)
     F0 = np.zeros((3, 3))
-    F0[0] = k_s * Sb0[0] + m_hat * h
+    F0[0] = k_s * Sb0[0] + m_hat * h + fd  # (A13)
     _, T0, _, _ = limit_force(F0, lim[2], lim[0], lim[1])
     R = rot_bi(q)
     b3 = R[:, 2].copy()
-    # model acceleration and its derivative (certainty equivalence, m -> m_hat)
-    acc = g * e3 - (T0[0] / m_hat) * b3
+    # model acceleration and its derivative (certainty equivalence: m -> m_hat, d -> d_hat, D -> D_hat)
+    acc = g * e3 - (T0[0] / m_hat) * b3 + fd / m_hat
     edd = acc - ra
     Sd = c * ed + edd
     hd = c * edd - rj
     Sj[1] = Sd
     Sb1, _ = jet_clip_norm(Sj, s_max)
+    fd1 = ddot - Ddot * v - D_hat * acc  # d/dt (d_hat - D_hat (.) v)
     F1 = F0.copy()
-    F1[1] = k_s * Sb1[1] + mdot * h + m_hat * hd
+    F1[1] = k_s * Sb1[1] + mdot * h + m_hat * hd + fd1
     _, T1, _, _ = limit_force(F1, lim[2], lim[0], lim[1])
-    # jerk of the vehicle: d/dt(-T R e3 / m) = -(T_dot b3 + T R S(Omega) e3) / m
+    # jerk of the vehicle: d/dt((fd - T R e3) / m) = (fd_dot - T_dot b3 - T R S(Omega) e3) / m
     wxe3 = np.array((w[1], -w[0], 0.0))  # S(Omega) e3
-    jerk = -(T1[1] * b3 + T1[0] * mv3(R, wxe3)) / m_hat
+    jerk = -(T1[1] * b3 + T1[0] * mv3(R, wxe3)) / m_hat + fd1 / m_hat
     eddd = jerk - rj
     Sdd = c * edd + eddd
     hdd = c * eddd - rs
     mddot = gam * (dot3(Sd, h) + dot3(S, hd)) if mdot != 0.0 else 0.0
+    dddot = np.zeros(3)
+    Dddot = np.zeros(3)
+    for i in range(3):
+        if ddot[i] != 0.0:
+            dddot[i] = par[P_GAMMA_D] * Sd[i]
+        if Ddot[i] != 0.0:
+            Dddot[i] = -par[P_GAMMA_DRAG] * (Sd[i] * v[i] + S[i] * acc[i])
+    fd2 = dddot - Dddot * v - 2.0 * Ddot * acc - D_hat * jerk
     Sj[2] = Sdd
     Sb, _ = jet_clip_norm(Sj, s_max)
     Fj = F1.copy()
-    Fj[2] = k_s * Sb[2] + mddot * h + 2.0 * mdot * hd + m_hat * hdd
+    Fj[2] = k_s * Sb[2] + mddot * h + 2.0 * mdot * hd + m_hat * hdd + fd2
     T, qd, wd, dwd, Fl, tilt_sat, thrust_sat = force_to_attitude(Fj, yaw3, lim[2], lim[0], lim[1])
 
     # ---- attitude loop (A6-A12)
@@ -218,26 +257,33 @@ def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
     rate_sat = clamp_body_rates(rates, lim[3], lim[4], lim[5])
     torque_sat = clamp_each(M, lim, 6)
 
-    m_used, I_used = est[0], est[1:4].copy()  # the estimates this update uses (before the adaptation step)
+    m_used, I_used = est[E_M], est[E_I:E_I + 3].copy()  # the estimates this update uses (before adapting)
+    d_used, D_used = d_hat.copy(), D_hat.copy()
 
-    # ---- adaptation (A4, A11), frozen while any output saturates
+    # ---- adaptation (A4, A11, A14, A15), frozen while any output saturates
     inner_sat = torque_sat if torque_mode else rate_sat
     saturated = thrust_sat or tilt_sat or inner_sat
     new_est = est  # updated in place
     adapting_m = False
     adapting_I = False
-    if not saturated and par[P_ADAPT_M] > 0.5:
+    adapting_f = False
+    if not saturated and adapt_on:
         lo = np.array((par[P_M_LO],))
         hi = np.array((par[P_M_HI],))
-        new_est[0:1] = projected_step(est[0:1], np.array((mdot,)), dt, lo, hi)
+        new_est[E_M:E_M + 1] = projected_step(est[E_M:E_M + 1], np.array((mdot,)), dt, lo, hi)
         adapting_m = mdot != 0.0
+    if not saturated and adapt_on and not s_sat:
+        # far from the surface (|S| > s_max) d_hat and D_hat hold: a transient is not a force (docs/theory.md)
+        new_est[E_D:E_D + 3] = projected_step(d_used, ddot, dt, d_lo, d_max)
+        new_est[E_DRAG:E_DRAG + 3] = projected_step(D_used, Ddot, dt, D_lo, D_hi)
+        adapting_f = np.any(ddot != 0.0) or np.any(Ddot != 0.0)
     if not saturated and torque_mode and par[P_ADAPT_I] > 0.5:
         wsx = cross(w, X)
         # diag(Omega) S(Omega)^T X = Omega * (X x Omega) = -Omega * (Omega x X)
         Idot = -alp * (-w * wsx - X * a_t + X * dwd_b + X * beta_d)
         lo3 = np.full(3, par[P_I_LO])
         hi3 = np.full(3, par[P_I_HI])
-        new_est[1:4] = projected_step(est[1:4], Idot, dt, lo3, hi3)
+        new_est[E_I:E_I + 3] = projected_step(I_used, Idot, dt, lo3, hi3)
         adapting_I = True
 
     out[0] = T[0]
@@ -249,12 +295,13 @@ def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
     out[17:20] = X
     # the Lyapunov function needs the true m and I: computed by tests, not here
     write_status(out, qe, Fl, m_used, I_used, thrust_sat, tilt_sat, rate_sat, torque_sat,
-                 adapting_m or adapting_I, np.nan)
-    out[37:40] = wd
-    out[40:43] = dwd
-    out[43:46] = beta
-    out[46:49] = beta_d
-    out[49:52] = F1[1]
+                 adapting_m or adapting_I or adapting_f, np.nan)
+    write_force_estimates(out, d_used, D_used)
+    out[O_WD:O_WD + 3] = wd
+    out[O_WD + 3:O_WD + 6] = dwd
+    out[O_WD + 6:O_WD + 9] = beta
+    out[O_WD + 9:O_WD + 12] = beta_d
+    out[O_WD + 12:O_WD + 15] = F1[1]
     return out
 
 
@@ -286,13 +333,16 @@ class ASMC(Controller):
         par[P_TORQUE], par[P_DT] = (1.0 if setup.output == "torque" else 0.0), setup.dt
         par[P_KOM:P_KOM + 3] = gn.k_omega  # a scalar broadcasts to the three axes
         par[P_KB:P_KB + 3] = gn.k_beta
+        par[P_GAMMA_D], par[P_GAMMA_DRAG] = gn.gamma_d, gn.gamma_drag
+        par[P_D_MAX:P_D_MAX + 3] = setup.force_bounds
+        par[P_DRAG_LO], par[P_DRAG_HI] = setup.drag_bounds
         self._par = par
         self._lim = np.array([lim.thrust_n[0], lim.thrust_n[1], lim.tilt_max_rad, *lim.rate_max_rad_s,
                               *lim.torque_max_nm], dtype=np.float64)
         self._torque_mode = setup.output == "torque"
         self._dt = setup.dt
-        self._est = np.empty(4)
-        self._out = np.zeros(52)
+        self._est = np.empty(E_LEN)
+        self._out = np.zeros(O_LEN)
         self.reset(None)
 
     # estimates, inspectable
@@ -302,19 +352,31 @@ class ASMC(Controller):
 
     @property
     def I_hat(self) -> np.ndarray:
-        return self._est[1:4].copy()
+        return self._est[E_I:E_I + 3].copy()
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        """World-frame (NED) force-disturbance estimate [N] (A14)."""
+        return self._est[E_D:E_D + 3].copy()
+
+    @property
+    def drag_hat(self) -> np.ndarray:
+        """Linear-drag estimate per world axis [N s/m] (A15): the force model is -drag_hat (.) v."""
+        return self._est[E_DRAG:E_DRAG + 3].copy()
 
     @property
     def internals(self) -> dict:
         """Intermediate signals of the last update (for tests and logs): Omega_d and Omega_d_dot (desired
         body frame) [rad/s, rad/s^2], beta and beta_dot [rad/s, rad/s^2], F_dot [N/s]."""
-        o = self._out
-        return {"omega_d": o[37:40].copy(), "omega_d_dot": o[40:43].copy(), "beta": o[43:46].copy(),
-                "beta_dot": o[46:49].copy(), "F_dot": o[49:52].copy()}
+        o, k = self._out, O_WD
+        return {"omega_d": o[k:k + 3].copy(), "omega_d_dot": o[k + 3:k + 6].copy(), "beta": o[k + 6:k + 9].copy(),
+                "beta_dot": o[k + 9:k + 12].copy(), "F_dot": o[k + 12:k + 15].copy()}
 
     def reset(self, state: VehicleState | None) -> None:
-        self._est[0] = self.setup.nominal_mass_kg
-        self._est[1:4] = self.setup.nominal_inertia_kg_m2
+        self._est[E_M] = self.setup.nominal_mass_kg
+        self._est[E_I:E_I + 3] = self.setup.nominal_inertia_kg_m2
+        self._est[E_D:E_D + 3] = self.setup.nominal_force_n
+        self._est[E_DRAG:E_DRAG + 3] = self.setup.nominal_drag_n_s_m
 
     def update(self, t: float, state: VehicleState, ref: Reference) -> Command:
         out = _asmc_kernel(state.p, state.v, state.q, state.w, ref.d, ref.yaw, ref.yaw_rate, ref.yaw_acc,

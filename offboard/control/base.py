@@ -24,7 +24,16 @@ REC_THRUST, REC_RATES, REC_TORQUE, REC_QD = 0, slice(1, 4), slice(4, 7), slice(7
 REC_E, REC_S, REC_X, REC_QERR, REC_F = slice(11, 14), slice(14, 17), slice(17, 20), slice(20, 24), slice(24, 27)
 REC_MHAT, REC_IHAT = 27, slice(28, 31)
 REC_THRUST_SAT, REC_TILT_SAT, REC_RATE_SAT, REC_TORQUE_SAT, REC_ADAPTING, REC_LYAPUNOV = 31, 32, 33, 34, 35, 36
-REC_LEN = 37
+REC_DHAT, REC_DRAG = slice(37, 40), slice(40, 43)
+REC_LEN = 43
+
+# The record's named columns, as every log (offboard sim, offboard fly's controller.csv, replay, report) stores
+# them: name -> index or slice of the record.  Units: offboard/runtime/csvlog.py UNITS.
+REC_FIELDS = {
+    "S": REC_S, "X": REC_X, "q_err": REC_QERR, "q_d": REC_QD, "F": REC_F, "m_hat": REC_MHAT, "I_hat": REC_IHAT,
+    "d_hat": REC_DHAT, "drag_hat": REC_DRAG, "thrust_n": REC_THRUST, "rates_cmd": REC_RATES,
+    "flags": slice(REC_THRUST_SAT, REC_TORQUE_SAT + 1),
+}
 
 
 class Diagnostics:
@@ -33,6 +42,8 @@ class Diagnostics:
     e: position error P - P_d [m]; S: position sliding variable [m/s]; X: attitude sliding variable
     [rad/s]; q_err: error quaternion Q~ = Q_d^-1 (x) Q [x, y, z, w]; F: virtual control force [N];
     m_hat [kg], I_hat [kg m^2]: current estimates (nominal values for non-adaptive controllers);
+    d_hat [N]: world-frame (NED) force-disturbance estimate; drag_hat [N s/m]: linear-drag estimate per world
+    axis (both zero for controllers that have none);
     *_sat: which limit was active; adapting: whether the estimates moved at this step; lyapunov: the
     controller's own Lyapunov value where it has one (NaN otherwise).
     Controllers without a sliding variable report their closest analogue (documented per controller).
@@ -51,6 +62,8 @@ class Diagnostics:
     F = property(lambda self: self.rec[REC_F])
     m_hat = property(lambda self: float(self.rec[REC_MHAT]))
     I_hat = property(lambda self: self.rec[REC_IHAT])
+    d_hat = property(lambda self: self.rec[REC_DHAT])
+    drag_hat = property(lambda self: self.rec[REC_DRAG])
     thrust_sat = property(lambda self: bool(self.rec[REC_THRUST_SAT] > 0.5))
     tilt_sat = property(lambda self: bool(self.rec[REC_TILT_SAT] > 0.5))
     rate_sat = property(lambda self: bool(self.rec[REC_RATE_SAT] > 0.5))
@@ -132,6 +145,9 @@ class ControllerSetup:
 
     nominal_* are what the controller is told about the vehicle -- deliberately not the truth.
     *_bounds are the known intervals the adaptive estimates are projected onto.
+    nominal_force_n [N]: the initial world-frame (NED) force-disturbance estimate; force_bound_n [N]: |d_hat_i|
+    <= force_bound_n[i] (None: half the nominal weight on every axis).  nominal_drag_n_s_m [N s/m]: initial
+    linear-drag estimate per world axis; drag_bounds_n_s_m: (min, max) of every axis (None: [0, 2 m0 / 1 s]).
     """
 
     output: str = "torque"
@@ -142,19 +158,37 @@ class ControllerSetup:
     mass_bounds_kg: tuple[float, float] = (0.5, 2.0)
     inertia_bounds_kg_m2: tuple[float, float] = (0.001, 0.1)
     limits: Limits = field(default_factory=Limits)
+    nominal_force_n: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    force_bound_n: tuple[float, float, float] | None = None
+    nominal_drag_n_s_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    drag_bounds_n_s_m: tuple[float, float] | None = None
 
     @property
     def dt(self) -> float:
         return 1.0 / self.rate_hz
+
+    @property
+    def force_bounds(self) -> tuple[float, float, float]:
+        """|d_hat_i| bound [N] per world axis (the default: half the nominal weight)."""
+        if self.force_bound_n is not None:
+            return self.force_bound_n
+        return (0.5 * self.nominal_mass_kg * self.gravity_m_s2,) * 3
+
+    @property
+    def drag_bounds(self) -> tuple[float, float]:
+        """(min, max) of every drag-estimate axis [N s/m] (the default: [0, 2 * nominal mass / 1 s])."""
+        if self.drag_bounds_n_s_m is not None:
+            return self.drag_bounds_n_s_m
+        return (0.0, 2.0 * self.nominal_mass_kg)
 
 
 def setup_from_section(sec: Section) -> ControllerSetup:
     """Parse the shared part of a ``controller:`` section (gains are read by each controller)."""
     sec.check_keys({"type", "output", "rate_hz", "nominal", "bounds", "limits", "gains"})
     nom = sec.section("nominal")
-    nom.check_keys({"mass_kg", "inertia_kg_m2", "gravity_m_s2"})
+    nom.check_keys({"mass_kg", "inertia_kg_m2", "gravity_m_s2", "force_disturbance_n", "drag_n_s_m"})
     bnd = sec.section("bounds")
-    bnd.check_keys({"mass_kg", "inertia_kg_m2"})
+    bnd.check_keys({"mass_kg", "inertia_kg_m2", "force_disturbance_n", "drag_n_s_m"})
     mb = bnd.vector("mass_kg", 2)
     ib = bnd.vector("inertia_kg_m2", 2)
     m0 = nom.positive("mass_kg")
@@ -163,6 +197,15 @@ def setup_from_section(sec: Section) -> ControllerSetup:
         raise bnd.error("mass_kg", f"must satisfy 0 < min <= nominal ({m0}) <= max, got {mb}")
     if not (0 < ib[0] <= min(i0) and max(i0) <= ib[1]):
         raise bnd.error("inertia_kg_m2", f"must satisfy 0 < min <= nominal {list(i0)} <= max, got {ib}")
+    g0 = nom.positive("gravity_m_s2", 9.80665)
+    d0 = tuple(nom.vector("force_disturbance_n", 3, [0.0] * 3))
+    fb = tuple(bnd.vector("force_disturbance_n", 3, [0.5 * m0 * g0] * 3, positive=True))
+    if any(abs(a) > b for a, b in zip(d0, fb)):
+        raise nom.error("force_disturbance_n", f"must lie within bounds.force_disturbance_n {list(fb)}, got {list(d0)}")
+    D0 = tuple(nom.vector("drag_n_s_m", 3, [0.0] * 3))
+    db = bnd.vector("drag_n_s_m", 2, [0.0, 2.0 * m0])
+    if not 0 <= db[0] <= min(D0) and max(D0) <= db[1]:
+        raise bnd.error("drag_n_s_m", f"must satisfy 0 <= min <= nominal {list(D0)} <= max, got {db}")
     lim = sec.section("limits", {})
     lim.check_keys({"thrust_n", "tilt_max_deg", "rate_max_rad_s", "torque_max_nm"})
     thr = lim.vector("thrust_n", 2, [0.0, 1e9])
@@ -180,10 +223,14 @@ def setup_from_section(sec: Section) -> ControllerSetup:
         rate_hz=sec.number("rate_hz", 250.0, lo=10.0, hi=10000.0),
         nominal_mass_kg=m0,
         nominal_inertia_kg_m2=i0,  # type: ignore[arg-type]
-        gravity_m_s2=nom.positive("gravity_m_s2", 9.80665),
+        gravity_m_s2=g0,
         mass_bounds_kg=(mb[0], mb[1]),
         inertia_bounds_kg_m2=(ib[0], ib[1]),
         limits=limits,
+        nominal_force_n=d0,  # type: ignore[arg-type]
+        force_bound_n=fb,  # type: ignore[arg-type]
+        nominal_drag_n_s_m=D0,  # type: ignore[arg-type]
+        drag_bounds_n_s_m=(db[0], db[1]),
     )
 
 

@@ -7,7 +7,7 @@ from numba import njit
 
 @njit(cache=True)
 def write_status(out, q_err, F, m_hat, I_hat, thrust_sat, tilt_sat, rate_sat, torque_sat, adapting, lyapunov):
-    """out[20:37]: q_err, F, m_hat, I_hat, the four saturation flags, adapting and the Lyapunov value."""
+    """out[20:43]: q_err, F, m_hat, I_hat, the four saturation flags, adapting and the Lyapunov value."""
     out[20:24] = q_err
     out[24:27] = F
     out[27] = m_hat
@@ -18,3 +18,11 @@ def write_status(out, q_err, F, m_hat, I_hat, thrust_sat, tilt_sat, rate_sat, to
     out[34] = torque_sat
     out[35] = adapting
     out[36] = lyapunov
+    out[37:43] = 0.0  # d_hat, drag_hat: zero unless the controller has them (write_force_estimates)
+
+
+@njit(cache=True)
+def write_force_estimates(out, d_hat, drag_hat):
+    """out[37:43]: the force-disturbance estimate d_hat [N] (NED) and the drag estimate [N s/m] per axis."""
+    out[37:40] = d_hat
+    out[40:43] = drag_hat

@@ -25,8 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from offboard.config import ConfigError
-from offboard.control.base import (REC_F, REC_IHAT, REC_LEN, REC_MHAT, REC_QD, REC_QERR, REC_RATES, REC_S,
-                                   REC_THRUST, REC_THRUST_SAT, REC_TORQUE_SAT, REC_X)
+from offboard.control.base import REC_FIELDS, REC_LEN
 from offboard.control.registry import make_controller
 from offboard.mission.csv_traj import SampledTrajectory
 from offboard.replay.record import FlightRecord
@@ -36,9 +35,7 @@ from offboard.state import Reference, VehicleState
 from offboard.trajectory import Shifted, Trajectory
 
 PATH_RESAMPLE_HZ = 10.0
-REC_COLUMNS = {"S": REC_S, "X": REC_X, "q_err": REC_QERR, "q_d": REC_QD, "F": REC_F, "m_hat": REC_MHAT,
-               "I_hat": REC_IHAT, "thrust_n": REC_THRUST, "rates_cmd": REC_RATES,
-               "flags": slice(REC_THRUST_SAT, REC_TORQUE_SAT + 1)}
+REC_COLUMNS = REC_FIELDS  # the record's named columns (offboard/control/base.py)
 
 
 @dataclass

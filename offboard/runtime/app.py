@@ -31,8 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from offboard.config import ConfigError
-from offboard.control.base import (REC_F, REC_IHAT, REC_MHAT, REC_QD, REC_QERR, REC_RATES, REC_S,
-                                   REC_THRUST, REC_THRUST_SAT, REC_TORQUE_SAT, REC_X)
+from offboard.control.base import REC_FIELDS
 from offboard.control.registry import make_controller
 from offboard.link.profiles import PROFILES
 from offboard.link.vehicle import MavlinkVehicle, rtt_summary
@@ -413,9 +412,7 @@ def flight_log(loop: ControlLoop, seq: FlightSequence) -> dict:
         "t": a[:, L.COL_T], "plan": a[:, L.COL_PLAN], "t_plan": a[:, L.COL_TPLAN], "segment": a[:, L.COL_SEG],
         "p": a[:, 3:6], "v": a[:, 6:9], "q": a[:, 9:13], "w": a[:, 13:16],
         "p_ref": a[:, L.COL_PREF], "yaw_ref": a[:, L.COL_YAWREF], "e": a[:, L.COL_ETRUE],
-        "S": rec[:, REC_S], "X": rec[:, REC_X], "q_err": rec[:, REC_QERR], "q_d": rec[:, REC_QD],
-        "F": rec[:, REC_F], "m_hat": rec[:, REC_MHAT], "I_hat": rec[:, REC_IHAT], "thrust_n": rec[:, REC_THRUST],
-        "rates_cmd": rec[:, REC_RATES], "flags": rec[:, REC_THRUST_SAT:REC_TORQUE_SAT + 1],
+        **{name: rec[:, sl] for name, sl in REC_FIELDS.items()},  # offboard/control/base.py
         "u_thrust": a[:, L.COL_U], "state_age": a[:, L.COL_AGE], "latency": a[:, L.COL_LAT],
         "ref_used": a[:, L.COL_REFUSED], "t_state": a[:, L.COL_TSTATE], "tx_seq": a[:, L.COL_TXSEQ],
     }

@@ -15,7 +15,7 @@ from sitl_mock.params import VehicleParams
 from sitl_mock.plant import Plant
 
 TRUE = VehicleParams(name="table1", mass_kg=3.5, inertia_kg_m2=(0.045, 0.045, 0.045), gravity_m_s2=9.8)
-TABLE1 = ASMCGains(c=0.2, k_s=10, k_omega=15, k_q=15, k_beta=10, gamma=2, alpha=4)
+TABLE1 = ASMCGains(c=0.2, k_s=10, k_omega=15, k_q=15, k_beta=10, gamma=2, alpha=4, gamma_d=0, gamma_drag=0)
 P0 = VehicleState.make(p=(1, 3, 2))
 
 
@@ -25,11 +25,17 @@ def setup(rate_hz=1000.0, output="torque", limits=Limits(), mass=3.0, inertia=0.
                            inertia_bounds_kg_m2=(0.02, 0.08), limits=limits)
 
 
-def lyapunov(d, gains, m=3.5, inertia=0.045):
+def lyapunov(d, gains, m=3.5, inertia=0.045, force=(0.0, 0.0, 0.0), drag=(0.0, 0.0, 0.0)):
+    """V of docs/theory.md (L1) with the true mass, inertia, force disturbance [N] and drag [N s/m]."""
     qe = d.q_err
-    return (0.5 * m * d.S @ d.S + (d.m_hat - m) ** 2 / (2 * gains.gamma)
-            + 0.5 * inertia * d.X @ d.X + np.sum((d.I_hat - inertia) ** 2) / (2 * gains.alpha)
-            + gains.k_q * (qe[:3] @ qe[:3] + (1 - qe[3]) ** 2))
+    V = (0.5 * m * d.S @ d.S + (d.m_hat - m) ** 2 / (2 * gains.gamma)
+         + 0.5 * inertia * d.X @ d.X + np.sum((d.I_hat - inertia) ** 2) / (2 * gains.alpha)
+         + gains.k_q * (qe[:3] @ qe[:3] + (1 - qe[3]) ** 2))
+    if gains.gamma_d > 0:
+        V += np.sum((d.d_hat - np.asarray(force)) ** 2) / (2 * gains.gamma_d)
+    if gains.gamma_drag > 0:
+        V += np.sum((d.drag_hat - np.asarray(drag)) ** 2) / (2 * gains.gamma_drag)
+    return V
 
 
 def fly(ctl, ref_fn, duration, initial=P0, every=None):
@@ -86,7 +92,7 @@ def test_fixed_parameter_smc_keeps_nominal_estimates():
 
 
 def _derivative_errors(rate_hz, duration=1.5):
-    g = ASMCGains(c=2.0, k_s=20, k_omega=15, k_q=15, k_beta=20, gamma=0.0, alpha=0.0)
+    g = ASMCGains(c=2.0, k_s=20, k_omega=15, k_q=15, k_beta=20, gamma=0.0, alpha=0.0, gamma_d=0.0, gamma_drag=0.0)
     ctl = ASMC(setup(rate_hz=rate_hz, mass=3.5, inertia=0.045), g)
     traj = PaperTrajectory()
     plant = Plant(TRUE, P0)
