@@ -2,7 +2,7 @@
 
     offboard campaign --config SCENARIO | --spec CAMPAIGN.yaml [--runs N] [--seed S] [--controller a,b,...]
                       [--vary NAME=LO..HI | NAME=A,B,C | NAME=V]... [--mission F1,F2] [--disturbance none|paper]
-                      [--duration S] [--px4-tune airframe|fixed] [--worst K]
+                      [--duration S] [--px4-tune fixed|airframe] [--worst K]
                       [--workers N | --scheduler tcp://HOST:PORT] [--out DIR] [--max-runs K] [--no-plots]
                       [--json] [-q]
 
@@ -41,9 +41,10 @@ def add_parser(sub) -> None:
     cp.add_argument("--mission", help="comma-separated mission files; each run flies one of them (drawn)")
     cp.add_argument("--disturbance", choices=("none", "paper"), help="override the scenario's disturbance")
     cp.add_argument("--duration", type=float, help="override the duration [s]")
-    cp.add_argument("--px4-tune", choices=("airframe", "fixed"), help="airframe (default): the emulated PX4 rate "
-                    "loop is tuned for each drawn airframe; fixed: it keeps the scenario airframe's tune (an "
-                    "inertia change after tuning, e.g. a payload)")
+    cp.add_argument("--px4-tune", choices=("fixed", "airframe"), help="fixed (default): the emulated PX4 rate "
+                    "loop keeps the tune of the scenario's (nominal) airframe, as a real PX4 does unless re-tuned, "
+                    "so a drawn inertia really changes the vehicle; airframe: it is re-tuned to every drawn "
+                    "inertia (the rate response is then the same for every inertia)")
     cp.add_argument("--worst", type=int, help="worst runs per controller saved as scenarios (default 3)")
     cp.add_argument("--workers", type=int, help="local pool size (default: all cores)")
     cp.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask distributed scheduler")

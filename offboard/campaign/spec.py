@@ -15,7 +15,7 @@ where they act are in :data:`VARIABLES` (and docs/campaign.md).  A campaign file
     controllers: [asmc, smc, geometric]
     disturbance: paper                       # optional: override the scenario's
     duration_s: 20                           # optional
-    px4_tune: airframe                       # or fixed (see VARIABLES['inertia_kg_m2'])
+    px4_tune: fixed                          # (default) or airframe (see VARIABLES['inertia_kg_m2'])
     worst: 3                                 # worst runs per controller saved as scenario files
     missions: [../missions/first_flight.yaml]   # optional: each run flies one of them (drawn)
     vary:
@@ -52,8 +52,10 @@ class Var:
 VARIABLES: dict[str, Var] = {
     "mass_kg": Var("true mass [kg]", ("vehicle", "mass_kg"), lo_open=True),
     "inertia_kg_m2": Var("true inertia [kg m^2], the three axes scaled by one factor (an absolute value sets all "
-                         "three); with px4_tune: fixed the emulated PX4 rate loop keeps the scenario airframe's "
-                         "tune", ("vehicle", "inertia_kg_m2"), lo_open=True),
+                         "three); with px4_tune: fixed (the default) the emulated PX4 rate loop keeps the tune of "
+                         "the scenario's (nominal) airframe, as a real PX4 does unless re-tuned; with airframe it "
+                         "is re-tuned to every drawn inertia (which then changes nothing the rate loop does)",
+                         ("vehicle", "inertia_kg_m2"), lo_open=True),
     "cog_offset_m": Var("horizontal distance of the centre of gravity from the rotors' centre [m], in a uniformly "
                         "drawn direction", ("vehicle", "cog_offset_m"), default=0.0),
     "motor_time_constant_s": Var("motor thrust lag, first order [s]", ("vehicle", "motors", "time_constant_s")),
@@ -115,7 +117,7 @@ class CampaignSpec:
     missions: tuple[str, ...] = ()  # mission files, one drawn per run (empty: the scenario's mission)
     disturbance: str | None = None
     duration_s: float | None = None
-    px4_tune: str = "airframe"
+    px4_tune: str = "fixed"
     worst: int = 3
 
     def with_variation(self, v: Variation) -> "CampaignSpec":
@@ -221,7 +223,7 @@ def load_campaign_file(path: str | Path) -> CampaignSpec:
         missions=tuple(_resolve(base_dir, m) for m in missions),
         disturbance=top.string("disturbance", None, choices=DISTURBANCES),
         duration_s=top.positive("duration_s") if top.has("duration_s") else None,
-        px4_tune=top.string("px4_tune", "airframe", choices=PX4_TUNES),
+        px4_tune=top.string("px4_tune", "fixed", choices=PX4_TUNES),
         worst=int(top.number("worst", 3, lo=0)),
     )
     return spec

@@ -311,6 +311,8 @@ def _summary(rec: FlightRecord, sc, log: dict, how: str, notes: list, predict_s:
         "compare": cmp,
         "mass_estimate": float(log["m_hat"][-1]) if n else None,
         "inertia_estimate": [float(x) for x in log["I_hat"][-1]] if n else None,
+        "force_estimate_n": [float(x) for x in log["d_hat"][-1]] if n else None,
+        "drag_estimate_n_s_m": [float(x) for x in log["drag_hat"][-1]] if n else None,
         "max_error_m": float(np.max(err)) if n else None,
     }
 

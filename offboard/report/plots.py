@@ -320,6 +320,34 @@ def estimates_figure(log, meta, ta):
     return _finish(fig), cap
 
 
+def force_estimates_figure(log, meta, ta):
+    """The ASMC's force-disturbance estimate d_hat [N] (NED) and linear-drag estimate [N s/m] per world axis."""
+    _need(log, "d_hat", "drag_hat")
+    if not (np.any(log["d_hat"] != 0.0) or np.any(log["drag_hat"] != 0.0)):
+        raise Skip("this controller has no force or drag estimate (or both are off: gamma_d = gamma_drag = 0)")
+    t = ta.t
+    fig = _fig(meta["title"], "force-disturbance and drag estimates", figsize=(12, 6))
+    axs = fig.subplots(2, 1, sharex=True)
+    colors = ("C0", "C1", "C2")
+    for i in range(3):
+        axs[0].plot(t, log["d_hat"][:, i], color=colors[i], lw=1.2, label=rf"$\hat{{d}}_{'NED'[i]}$")
+        if "force_true_n" in log and np.any(log["force_true_n"][:, i] != 0.0):
+            axs[0].plot(t, log["force_true_n"][:, i], color=colors[i], lw=0.8, alpha=0.5, ls="-.",
+                        label=f"true {'NED'[i]} (wind share of the drag + d(t))")
+        axs[1].plot(t, log["drag_hat"][:, i], color=colors[i], lw=1.2, label=rf"$\hat{{D}}_{'NED'[i]}$")
+    axs[0].set_ylabel("d_hat [N]")
+    axs[1].set_ylabel("drag estimate [N s/m]")
+    for ax in axs:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best", framealpha=0.9)
+    axs[1].set_xlabel(ta.label)
+    ta.mark_segments(axs)
+    cap = ("World-frame (NED) force estimate d̂ [N] (wind, CoG offset, trim) and the linear-drag estimate D̂ "
+           "[N s/m] per world axis, force model d̂ − D̂ ⊙ v (docs/theory.md, A13–A15); the true external force "
+           "(dash-dot) where the simulator knows it.")
+    return _finish(fig), cap
+
+
 def _tilt_deg(q: np.ndarray) -> np.ndarray:
     """Angle between the body z axis (thrust is along -z) and the world z axis [deg], q = [x, y, z, w]."""
     c = 1.0 - 2.0 * (q[:, 0] ** 2 + q[:, 1] ** 2)
@@ -478,6 +506,7 @@ FIGURES = (
     ("error", "Position error", error_figure),
     ("sliding", "Sliding variables", sliding_figure),
     ("estimates", "Mass and inertia estimates", estimates_figure),
+    ("force_estimates", "Force-disturbance and drag estimates", force_estimates_figure),
     ("thrust_tilt", "Thrust and tilt", thrust_tilt_figure),
     ("rates_torques", "Body rates and torques", rates_torques_figure),
     ("timing", "Loop timing", timing_figure),

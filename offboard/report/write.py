@@ -21,6 +21,9 @@ def log_metrics(log: dict) -> dict:
     m["max_error_m"] = float(np.max(err))
     m["mass_estimate"] = float(log["m_hat"][-1])
     m["inertia_estimate"] = [float(x) for x in log["I_hat"][-1]]
+    if "d_hat" in log:
+        m["force_estimate_n"] = [float(x) for x in log["d_hat"][-1]]
+        m["drag_estimate_n_s_m"] = [float(x) for x in log["drag_hat"][-1]]
     if "flags" in log:
         m["saturation_fraction"] = {k: float(np.mean(log["flags"][:, i] > 0.5))
                                     for i, k in enumerate(("thrust", "tilt", "rate", "torque"))}
