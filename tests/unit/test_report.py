@@ -95,8 +95,8 @@ def test_sim_report(tmp_path, sim_run):
     sc, log, metrics = sim_run
     paths = write_report(log, meta_from_scenario(sc, metrics, "sim"), tmp_path / "rep")
     names = sorted(p.rsplit("/", 1)[-1] for p in paths["pngs"])
-    assert names == sorted(["path.png", "error.png", "sliding.png", "estimates.png", "thrust_tilt.png",
-                            "rates_torques.png"])
+    assert names == sorted(["path.png", "error.png", "sliding.png", "estimates.png", "force_estimates.png",
+                            "thrust_tilt.png", "rates_torques.png"])
     for p in paths["pngs"]:
         assert open(p, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
     page = _html_checks(paths["html"], paths["pngs"])
