@@ -4,13 +4,13 @@
     python tools/mutants.py [--list] [--only NAME ...] [--keep]
 
 Each mutant is one textual edit of one file (zero an adaptation law, flip its sign, scale its gain x10, drop a
-term of the force model, break the freeze under saturation, ...).  For each, the repository is copied to a
-temporary directory, the edit applied there (the working tree is never touched), and the tests that guard that
-code run against the copy (``pytest -x``, first failure = killed).  The result table lists every mutant as
+term of the force model, break the freeze under saturation, ...).  The repository is copied once to a temporary
+directory (the working tree is never touched); for each mutant the edit is applied there, the tests that guard
+that code run against the copy (``pytest -x``, first failure = killed), and the file is restored.  The result table lists every mutant as
 KILLED (by which test) or SURVIVED; survivors are explained in docs/theory.md ("Mutation testing").  A mutant
 whose text is not found fails loudly (the source moved: update the table below).
 
-The run takes ~20-40 s per mutant (numba compiles the mutated kernel); the whole table ~15 min on 2 cores.
+The run takes ~30-90 s per mutant (numba recompiles the mutated kernel); the whole table ~15-40 min on 2 cores.
 """
 
 from __future__ import annotations
@@ -100,33 +100,36 @@ def copy_tree(dst: Path) -> None:
             shutil.copy2(src, dst / name)
 
 
-def run_mutant(m: Mutant, keep: bool) -> tuple[str, str, float]:
+def run_mutant(m: Mutant, work: Path) -> tuple[str, str, float]:
+    """Apply ``m`` to the copy in ``work``, run its tests there, restore the file (with its mtime, so that
+    numba's cache of the unmutated modules stays valid across mutants)."""
     t0 = time.perf_counter()
-    tmp = Path(tempfile.mkdtemp(prefix="offboard-mutant-"))
+    f = work / m.path
+    orig = f.with_suffix(f.suffix + ".orig")
+    shutil.copy2(f, orig)
     try:
-        copy_tree(tmp)
-        f = tmp / m.path
         text = f.read_text()
         if m.old and text.count(m.old) != 1:
             raise SystemExit(f"mutant {m.name!r}: the text to replace occurs {text.count(m.old)} times in {m.path}")
-        f.write_text(text.replace(m.old, m.new))
-        env = {**os.environ, "PYTHONPATH": str(tmp), "NUMBA_CACHE_DIR": str(tmp / ".numba")}
+        if m.old:
+            f.write_text(text.replace(m.old, m.new))
+        env = {**os.environ, "PYTHONPATH": str(work), "NUMBA_CACHE_DIR": str(work / ".numba")}
         cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-W", "ignore", *m.tests]
-        p = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=1200)
-        if p.returncode == 0:
-            return "SURVIVED", "", time.perf_counter() - t0
-        failed = [ln.split(" ")[1] for ln in p.stdout.splitlines() if ln.startswith("FAILED ") or ln.startswith("ERROR ")]
-        return "KILLED", (failed[0] if failed else p.stdout.strip().splitlines()[-1]), time.perf_counter() - t0
+        p = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=1200)
     finally:
-        if not keep:
-            shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copy2(orig, f)
+        orig.unlink()
+    if p.returncode == 0:
+        return "SURVIVED", "", time.perf_counter() - t0
+    failed = [ln.split(" ")[1] for ln in p.stdout.splitlines() if ln.startswith("FAILED ") or ln.startswith("ERROR ")]
+    return "KILLED", (failed[0] if failed else p.stdout.strip().splitlines()[-1]), time.perf_counter() - t0
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
     ap.add_argument("--only", nargs="+", help="run only mutants whose name contains one of these words")
-    ap.add_argument("--keep", action="store_true", help="keep the temporary copies (their paths are printed)")
+    ap.add_argument("--keep", action="store_true", help="keep the temporary copy (its path is printed)")
     a = ap.parse_args(argv)
     todo = [m for m in MUTANTS if not a.only or any(w in m.name for w in a.only)]
     if a.list:
@@ -139,18 +142,26 @@ def main(argv=None) -> int:
         if n != 1:
             print(f"mutant {m.name!r}: the text to replace occurs {n} times in {m.path}", file=sys.stderr)
             return 2
-    # the unmutated copy must pass the same tests, or a "kill" means nothing
-    tests = tuple(dict.fromkeys(t for m in todo for t in m.tests))
-    status, by, dt = run_mutant(Mutant("(none: the unmutated tree)", ASMC, "", "", tests), a.keep)
-    if status != "SURVIVED":
-        print(f"the unmutated tree fails {by}: fix that first", file=sys.stderr)
-        return 2
-    print(f"baseline: the unmutated tree passes {', '.join(tests)} ({dt:.0f} s)", flush=True)
+    work = Path(tempfile.mkdtemp(prefix="offboard-mutants-"))
     rows = []
-    for m in todo:
-        status, by, dt = run_mutant(m, a.keep)
-        rows.append((m, status, by))
-        print(f"{status:8s} {m.name:50s} {by}  ({dt:.0f} s)", flush=True)
+    try:
+        copy_tree(work)
+        # the unmutated copy must pass the same tests, or a "kill" means nothing
+        tests = tuple(dict.fromkeys(t for m in todo for t in m.tests))
+        status, by, dt = run_mutant(Mutant("(none: the unmutated tree)", ASMC, "", "", tests), work)
+        if status != "SURVIVED":
+            print(f"the unmutated tree fails {by}: fix that first", file=sys.stderr)
+            return 2
+        print(f"baseline: the unmutated tree passes {', '.join(tests)} ({dt:.0f} s)", flush=True)
+        for m in todo:
+            status, by, dt = run_mutant(m, work)
+            rows.append((m, status, by))
+            print(f"{status:8s} {m.name:50s} {by}  ({dt:.0f} s)", flush=True)
+    finally:
+        if a.keep:
+            print(f"copy kept in {work}")
+        else:
+            shutil.rmtree(work, ignore_errors=True)
     surv = [m for m, s, _ in rows if s == "SURVIVED"]
     print(f"\n{len(rows) - len(surv)} of {len(rows)} mutants killed; survivors: "
           + (", ".join(m.name for m in surv) if surv else "none"))

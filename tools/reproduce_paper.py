@@ -29,6 +29,9 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from dataclasses import replace  # noqa: E402
+
+from offboard.config import Section  # noqa: E402
 from offboard.scenario import load_scenario  # noqa: E402
 from offboard.sim import build_reference, simulate  # noqa: E402
 
@@ -60,10 +63,28 @@ def required_thrust(sc) -> dict:
             "tilt_max_deg": float(tilt.max())}
 
 
+NOJOIN = "paper_realistic_nojoin"  # paper_realistic without the join: P(0) = [1, 3, 2] m, reference at speed
+CONFIGS = ("paper", "paper_tuned", "paper_realistic", NOJOIN)
+
+
+def without_join(sc):
+    """``sc`` with the join removed from its trajectory: the vehicle starts at its initial state and the
+    reference at its own t = 0 (the paper's initial error, 3.7 m from a reference moving at 8.8 m/s)."""
+    m = dict(sc.mission.data)
+    m["trajectory"] = {k: v for k, v in m["trajectory"].items() if k != "join"}
+    return replace(sc, name=f"{sc.name} (no join)", mission=Section(m, sc.mission.source, sc.mission.path))
+
+
+def load_config(cfg):
+    if cfg == NOJOIN:
+        return without_join(load_scenario(ROOT / "configs" / "paper_realistic.yaml"))
+    return load_scenario(ROOT / "configs" / f"{cfg}.yaml")
+
+
 def run_all(duration):
     runs = {}
-    for cfg in ("paper", "paper_tuned", "paper_realistic"):
-        base = load_scenario(ROOT / "configs" / f"{cfg}.yaml")
+    for cfg in CONFIGS:
+        base = load_config(cfg)
         for dist in ("none", "paper"):
             for ctl in CONTROLLERS:
                 sc = base.with_overrides(controller=ctl, disturbance=dist, duration_s=duration)
@@ -167,13 +188,15 @@ def table2(runs, cfg):
 
 def table3(runs, cfg, dist):
     lines = ["| method | paper: max error [m] | paper: settling [s] | ours: max error after settling [m] | "
-             "ours: settling [s] | ours: RMS last half [m] | ours: ok |",
-             "|---|---|---|---|---|---|---|"]
+             "ours: settling [s] | ours: RMS last half [m] | ours: tilt limit [% of time] | ours: ok |",
+             "|---|---|---|---|---|---|---|---|"]
     for c in CONTROLLERS:
         m = runs[(cfg, dist, c)].metrics
         pe, ps = PAPER_TABLE3[c]
+        tilt = 100.0 * m["saturation_fraction"]["tilt"]
         lines.append(f"| {NAMES[c]} | {fmt(pe, 2)} | {fmt(ps, 1)} | {fmt(m['max_error_after_settle_m'], 4)} | "
-                     f"{fmt(m['settling_time_s'], 2)} | {fmt(m['rmse_last_half_m'], 4)} | {'yes' if m['ok'] else 'no: ' + str(m['failure'])} |")
+                     f"{fmt(m['settling_time_s'], 2)} | {fmt(m['rmse_last_half_m'], 4)} | {tilt:.0f} | "
+                     f"{'yes' if m['ok'] else 'no: ' + str(m['failure'])} |")
     return "\n".join(lines)
 
 
@@ -188,7 +211,7 @@ def main(argv=None) -> int:
     duration = 4.0 if args.quick else 20.0
     t0 = time.perf_counter()
     runs = run_all(duration)
-    for cfg in ("paper", "paper_tuned", "paper_realistic"):
+    for cfg in CONFIGS[:3]:
         figure_errors(runs, cfg, figdir / f"fig1_errors_{cfg}.png")
         figure_estimates(runs, cfg, figdir / f"fig2_estimates_{cfg}.png")
     req = required_thrust(load_scenario(ROOT / "configs" / "paper.yaml"))
@@ -196,6 +219,11 @@ def main(argv=None) -> int:
     mt = runs[("paper_tuned", "none", "asmc")].metrics
     mr = runs[("paper_realistic", "none", "asmc")].metrics
     mrd = runs[("paper_realistic", "paper", "asmc")].metrics
+    mn = runs[(NOJOIN, "none", "asmc")].metrics
+    nj_tilt = {c: 100.0 * runs[(NOJOIN, "none", c)].metrics["saturation_fraction"]["tilt"] for c in CONTROLLERS}
+    nj_unsettled = [NAMES[c] + ("" if runs[(NOJOIN, "none", c)].metrics["ok"] else
+                                f" ({runs[(NOJOIN, 'none', c)].metrics['failure']})")
+                    for c in CONTROLLERS[1:] if runs[(NOJOIN, "none", c)].metrics["settling_time_s"] is None]
     bl = [(runs[("paper_realistic", "none", c)].metrics["max_error_after_settle_m"], c) for c in CONTROLLERS[1:]]
     bl = [(v, c) for v, c in bl if v is not None]
     best_baseline = f"{fmt(min(bl)[0], 4)} m ({NAMES[min(bl)[1]]})" if bl else "none settling"
@@ -256,6 +284,16 @@ def main(argv=None) -> int:
         f"The paper's \"over 60 % less error than non-adaptive methods\": the fixed-parameter SMC with the same "
         f"gains never settles there (RMS error over the last half {fmt(runs[('paper_realistic', 'none', 'smc')].metrics['rmse_last_half_m'], 3)} m "
         f"against {fmt(mr['rmse_last_half_m'], 4)} m: the 0.5 kg mass error becomes a steady offset).",
+        f"9. **The join hides the paper's initial error; without it the claim still holds for the ASMC only.** The "
+        f"\"settling 0.00 s\" of item 8 is the join's doing (the reference starts at the vehicle). Flown without it "
+        f"(`{NOJOIN}` below: P(0) = [1, 3, 2] m, the reference starting at 8.8 m/s, same airframe and gains) the ASMC "
+        f"settles in {fmt(mn['settling_time_s'], 2)} s (paper: 5 s) with a max error after settling of "
+        f"{fmt(mn['max_error_after_settle_m'], 4)} m, at the tilt limit {nj_tilt['asmc']:.0f} % of the time; "
+        + (f"{', '.join(nj_unsettled)} never settle" if nj_unsettled else "every baseline settles")
+        + f" (tilt limit {', '.join(f'{NAMES[c]} {nj_tilt[c]:.0f} %' for c in CONTROLLERS[1:])} of the time).",
+        "10. **The law here has more than the paper's.** paper_realistic's ASMC also estimates a world-frame force "
+        "d̂ and a linear drag D̂ (docs/theory.md, A13–A15); the Table 1 scenarios (`paper.yaml`, `paper_tuned.yaml`) "
+        "keep the paper's law (both off).",
         "",
     ]
     for cfg, title in (("paper", "paper's gains (Table 1)"), ("paper_tuned", "our gains, ideal plant"),
@@ -268,6 +306,12 @@ def main(argv=None) -> int:
             doc += ["(On the realistic airframe the torque is the one the PX4 rate loop produced through the motors.)", ""]
         for dist in ("none", "paper"):
             doc += [f"### Table 3: comparison, d(t) {'on' if dist == 'paper' else 'off'}", "", table3(runs, cfg, dist), ""]
+    doc += [f"## the paper's initial error, no join — `configs/paper_realistic.yaml` without `join` ({NOJOIN})", "",
+            "The realistic airframe and gains of the previous section, flown from P(0) = [1, 3, 2] m against the "
+            "printed reference from its t = 0 (at 8.8 m/s), as the paper does; beside the joined tables above.", ""]
+    for dist in ("none", "paper"):
+        doc += [f"### Table 3 ({NOJOIN}): comparison, d(t) {'on' if dist == 'paper' else 'off'}", "",
+                table3(runs, NOJOIN, dist), ""]
     out.write_text("\n".join(doc) + "\n")
     print(f"wrote {out}")
     return 0
