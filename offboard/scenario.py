@@ -32,7 +32,7 @@ from offboard.control.registry import CONTROLLERS, make_controller
 from offboard.trajectory import join_section, make_trajectory
 from offboard.control.thrust_model import ThrustModel, thrust_model_from_section
 from offboard.state import VehicleState
-from sitl_mock.params import VehicleParams, vehicle_from_section
+from flightdata.airframe import VehicleParams, vehicle_from_section
 
 DISTURBANCES = ("none", "paper")
 

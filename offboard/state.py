@@ -1,47 +1,15 @@
 """The two records that cross every layer: the vehicle state and a trajectory sample.
 
 Frames and units: world NED [m, m/s], body FRD [rad/s], quaternion scalar-last body->NED.
+:class:`VehicleState` lives in the neutral package :mod:`flightdata` (the mock uses it too); it is re-exported
+here so ``offboard.state.VehicleState`` stays the app's API.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-
-def _vec(x, n=3) -> np.ndarray:
-    a = np.asarray(x, dtype=np.float64).reshape(n)
-    return a
-
-
-@dataclass(slots=True)
-class VehicleState:
-    """Vehicle state at time ``t`` [s] (vehicle time).
-
-    p: position NED [m]; v: velocity NED [m/s]; q: attitude [x, y, z, w] body FRD -> NED;
-    w: body angular velocity FRD [rad/s].
-    """
-
-    t: float
-    p: np.ndarray
-    v: np.ndarray
-    q: np.ndarray
-    w: np.ndarray
-
-    @staticmethod
-    def make(t=0.0, p=(0, 0, 0), v=(0, 0, 0), q=(0, 0, 0, 1), w=(0, 0, 0)) -> "VehicleState":
-        return VehicleState(float(t), _vec(p), _vec(v), _vec(q, 4), _vec(w))
-
-    def is_finite(self) -> bool:
-        return bool(
-            np.isfinite(self.t)
-            and np.all(np.isfinite(self.p))
-            and np.all(np.isfinite(self.v))
-            and np.all(np.isfinite(self.q))
-            and np.all(np.isfinite(self.w))
-        )
-
+from flightdata.state import VehicleState, _vec
 
 class Reference:
     """A trajectory sample: position and its derivatives up to snap (NED, SI) and yaw with two derivatives.
@@ -97,3 +65,6 @@ class Reference:
     def __repr__(self) -> str:
         return (f"Reference(p={self.p.tolist()}, v={self.v.tolist()}, a={self.a.tolist()}, yaw={self.yaw:.4f}, "
                 f"yaw_rate={self.yaw_rate:.4f})")
+
+
+__all__ = ["VehicleState", "Reference"]

@@ -248,7 +248,7 @@ def _link_faults(a) -> LinkFaults:
 
 
 def config_from_args(a, ap: argparse.ArgumentParser):
-    from offboard.config import ConfigError
+    from flightdata.config import ConfigError
     from sitl_mock.plant import SensorNoise
     from sitl_mock.server import ServerConfig, resolve_config_path
     from sitl_mock.params import load_vehicle

@@ -12,7 +12,8 @@ Model (world NED, gravity +z; body FRD; quaternion [x, y, z, w] body->NED, see o
 * With motors: ``step(dt, motor_cmd_n=f_cmd)``; each commanded thrust is clipped to [0, max_thrust_n] and the
   motor's thrust f_i follows ``tau_m f_i_dot = efficiency_i * f_cmd_i - f_i`` (integrated inside RK4 with the
   body).  T and M come from the mixer effectiveness (sitl_mock/mixer.py) applied to the actual f_i.
-* Drag: ``F_drag = -R diag(drag_n_s_m) R^T (v - wind)``, linear, in body axes, on the air-relative velocity.
+* Drag: ``F_drag = -R diag(drag_n_s_m) R^T (v - wind)``, linear, in body axes, on the air-relative velocity;
+  angular damping ``-diag(angular_drag_n_m_s_rad) w`` in the rotational equation (PX4 SIH's SIH_KDW).
 * Centre of gravity ``params.cog_offset_m`` = r (body FRD, from the rotors' centre, where T acts): the thrust
   adds the torque r x (0, 0, T) = (r_y T, -r_x T, 0) about the CoG (included in ``applied_torque_nm``).
 * Disturbance ``d(t)`` [N, world]: a :class:`SinusoidalDisturbance` (evaluated inside the kernel, e.g.
@@ -36,8 +37,8 @@ import math
 import numpy as np
 from numba import njit
 
-from offboard.math.rotations import cross, quat_from_axis_angle, quat_mul, quat_normalize, rot_bi, tilt_angle
-from offboard.state import VehicleState
+from sitl_mock.rotations import cross, quat_from_axis_angle, quat_mul, quat_normalize, rot_bi, tilt_angle
+from flightdata.state import VehicleState
 from sitl_mock.mixer import allocation_matrix, effectiveness_matrix
 from sitl_mock.params import VehicleParams
 
@@ -60,7 +61,8 @@ PC_CRASH_SPEED = 51
 PC_CRASH_TILT = 52
 PC_CRASH_HEIGHT = 53
 PC_COG = 54  # 2: x, y of the centre of gravity from the rotors' centre [m] (z gives no thrust torque)
-N_PC = 56
+PC_ANG_DRAG = 56  # 3: angular damping [N m per rad/s], body axes (PX4 SIH: SIH_KDW)
+N_PC = 59
 
 # --- state vector (x) ---------------------------------------------------------------------------------
 X_P = 0
@@ -114,6 +116,7 @@ def pack_plant_constants(params: VehicleParams) -> np.ndarray:
     pc[PC_INERTIA:PC_INERTIA + 3] = params.inertia_kg_m2
     pc[PC_G] = params.gravity_m_s2
     pc[PC_DRAG:PC_DRAG + 3] = params.drag_n_s_m
+    pc[PC_ANG_DRAG:PC_ANG_DRAG + 3] = params.angular_drag_n_m_s_rad
     pc[PC_GROUND] = np.nan if params.ground_z_m is None else params.ground_z_m
     m = params.motors
     if m is not None:
@@ -202,9 +205,9 @@ def _deriv(x, pc, thrust, tx, ty, tz, target, dist, wind, out, tmp):
     for i in range(3):
         iw[i] = pc[PC_INERTIA + i] * w[i]
     gyro = cross(w, iw)
-    out[X_W] = (tx - gyro[0]) / pc[PC_INERTIA]
-    out[X_W + 1] = (ty - gyro[1]) / pc[PC_INERTIA + 1]
-    out[X_W + 2] = (tz - gyro[2]) / pc[PC_INERTIA + 2]
+    out[X_W] = (tx - gyro[0] - pc[PC_ANG_DRAG] * w[0]) / pc[PC_INERTIA]
+    out[X_W + 1] = (ty - gyro[1] - pc[PC_ANG_DRAG + 1] * w[1]) / pc[PC_INERTIA + 1]
+    out[X_W + 2] = (tz - gyro[2] - pc[PC_ANG_DRAG + 2] * w[2]) / pc[PC_INERTIA + 2]
 
 
 @njit(cache=True)

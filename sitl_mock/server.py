@@ -67,7 +67,7 @@ from typing import Any, Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from offboard.state import VehicleState
+from flightdata.state import VehicleState
 from sitl_mock.autopilot.base import Outcome, Source
 from sitl_mock.link_faults import DOWN, UP, FaultChannel, LinkFaults, VehicleFaults, apply_event
 from sitl_mock.params import VehicleParams, load_vehicle

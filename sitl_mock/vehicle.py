@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from offboard.state import VehicleState
+from flightdata.state import VehicleState
 from sitl_mock.mixer import Allocation, Mixer, allocate_kernel
 from sitl_mock.params import RateLoopParams, VehicleParams
 from sitl_mock.plant import (

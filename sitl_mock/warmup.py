@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from offboard.state import VehicleState
+from flightdata.state import VehicleState
 from sitl_mock.params import VehicleParams
 from sitl_mock.vehicle import SimVehicle
 

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from offboard.link.frames import to_mavlink_quat
-from offboard.math.rotations import quat_to_euler, rot_bi, tilt_angle
-from offboard.state import VehicleState
+from sitl_mock.frames import quat_to_wire as to_mavlink_quat
+from sitl_mock.rotations import quat_to_euler, rot_bi, tilt_angle
+from flightdata.state import VehicleState
 from sitl_mock.autopilot.base import Outcome, Reply, SetInterval, Source
 
 # MAV_RESULT

@@ -10,7 +10,7 @@ from collections import deque
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from offboard.state import VehicleState
+from flightdata.state import VehicleState
 from sitl_mock.autopilot._common import Battery, Geo, Telemetry, statustext, timesync_reply
 from sitl_mock.autopilot.base import Outcome, Reply, Source
 from sitl_mock.autopilot.navigator import LandDetector, Navigator, level_quat, yaw_of

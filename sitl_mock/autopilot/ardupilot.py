@@ -23,7 +23,7 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from offboard.link.frames import from_mavlink_quat
+from sitl_mock.frames import quat_from_wire as from_mavlink_quat
 from sitl_mock.autopilot._common import (
     ACCEPTED, ATTITUDE, AUTOPILOT_VERSION, BATTERY_STATUS, CRITICAL, DENIED, EXTENDED_SYS_STATE, FAILED,
     GLOBAL_POSITION_INT, GPS_RAW_INT, HEARTBEAT, HOME_POSITION, INFO, LOCAL_POSITION_NED, PREARM,

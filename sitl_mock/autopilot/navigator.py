@@ -5,13 +5,14 @@ in [0, 1], applied with ``SimVehicle.command_rates`` -- so the autopilot's own m
 same emulated rate loop, mixer and motor path as offboard body-rate setpoints.
 
 * :class:`Navigator` -- PX4's mc_pos_control + mc_att_control for the hold / take-off / land / return modes
-  (and ArduPilot's GUIDED position control, LOITER, LAND, RTL), implemented with the project's cascaded
-  :class:`offboard.control.pid.PID` in "rates" output.  The PID is told the vehicle's TRUE mass and inertia
-  (the autopilot knows its own airframe) and the limits of the personality (tilt, thrust, rate limits); its
-  newtons go through a :class:`ThrustModel` built from the hover throttle (MPC_THR_HOVER / MOT_THST_HOVER),
-  i.e. a linear map with the hover throttle at m g, as PX4's hover-thrust normalisation.  References are
-  smoothed by a speed- and acceleration-limited "carrot" (see :func:`slew`), so a far goal never asks the
-  position loop for more than the personality's cruise / climb / descent speed.
+  (and ArduPilot's GUIDED position control, LOITER, LAND, RTL), with the mock's own
+  :class:`PositionControl` in the spirit of PX4's ``PositionControl``: position P -> velocity setpoint (plus
+  feed-forward) limited to MPC_XY_VEL_MAX / MPC_Z_VEL_MAX_UP / _DN -> velocity PID -> acceleration -> a
+  collective thrust vector normalized by the hover throttle (MPC_THR_HOVER: the hover throttle holds 1 g),
+  tilt-limited to MPC_TILTMAX_AIR and clamped to [MPC_THR_MIN, MPC_THR_MAX] -> attitude setpoint (thrust
+  direction + yaw) -> attitude P (MC_*_P) -> body rates limited to MC_*RATE_MAX.  References are smoothed by a
+  speed- and acceleration-limited "carrot" (see :func:`slew`), so a far goal never asks the position loop for
+  more than the personality's cruise / climb / descent speed and MPC_ACC_HOR / MPC_ACC_UP_MAX / _DOWN_MAX.
 * :class:`VerticalController` -- climb-rate demand -> collective at the current tilt (ArduPilot's
   SET_ATTITUDE_TARGET climb-rate mode, PX4 ALTCTL, ArduPilot ALT_HOLD).  The z target is integrated from the
   demand, so 0 m/s holds altitude.
@@ -29,12 +30,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from offboard.control.base import ControllerSetup, Limits
-from offboard.control.pid import PID, PIDGains
-from offboard.control.thrust_model import ThrustModel
-from offboard.math.rotations import quat_conj, quat_from_axis_angle, quat_from_yaw, quat_mul, quat_normalize, \
+from flightdata.state import VehicleState
+from sitl_mock.rotations import quat_conj, quat_from_axis_angle, quat_from_yaw, quat_mul, quat_normalize, \
     quat_to_euler, rot_bi
-from offboard.state import Reference, VehicleState
 
 
 def yaw_of(q) -> float:
@@ -92,11 +90,165 @@ def integrate_attitude(q, w_body, dt: float) -> np.ndarray:
 # position control
 # =================================================================================================
 @dataclass(frozen=True)
+class HoverThrust:
+    """PX4's normalisation of the collective: thrust [N] = throttle * m g / hover_throttle (linear, as
+    mc_pos_control assumes: the hover throttle MPC_THR_HOVER / MOT_THST_HOVER holds the weight)."""
+
+    hover_throttle: float
+    mass_kg: float
+    gravity: float
+
+    @property
+    def max_thrust_n(self) -> float:
+        return self.mass_kg * self.gravity / self.hover_throttle
+
+    def to_normalized(self, thrust_n: float) -> float:
+        """Newtons -> throttle in [0, 1] (NaN and negatives -> 0)."""
+        if not thrust_n > 0.0:
+            return 0.0
+        return min(1.0, thrust_n / self.max_thrust_n)
+
+
+@dataclass(frozen=True)
+class PosGains:
+    """mc_pos_control / mc_att_control gains: pos_p [1/s] (MPC_XY_P, MPC_Z_P); vel_p [1/s], vel_i [1/s^2],
+    vel_d [-] (MPC_XY_VEL_*_ACC, MPC_Z_VEL_*_ACC: acceleration per m/s of error); vel_i_max [m/s^2];
+    att_p [1/s] (MC_ROLL_P, MC_PITCH_P, MC_YAW_P)."""
+
+    pos_p: tuple[float, float, float] = (0.95, 0.95, 1.0)
+    vel_p: tuple[float, float, float] = (1.8, 1.8, 4.0)
+    vel_i: tuple[float, float, float] = (0.4, 0.4, 2.0)
+    vel_d: tuple[float, float, float] = (0.2, 0.2, 0.0)
+    vel_i_max: float = 5.0
+    vel_d_cutoff_hz: float = 5.0
+    att_p: tuple[float, float, float] = (4.0, 4.0, 2.8)
+
+
+def thrust_to_attitude(thr_ned: np.ndarray, yaw: float) -> np.ndarray:
+    """The attitude [x, y, z, w] whose body -z points along the thrust vector thr_ned (NED) with heading yaw:
+    body z = -thr/|thr|; body x = (yaw direction's right-hand vector) x body z, normalized; body y = z x x."""
+    n = float(np.linalg.norm(thr_ned))
+    z_b = np.array([0.0, 0.0, 1.0]) if n < 1e-9 else -thr_ned / n
+    y_c = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+    x_b = np.cross(y_c, z_b)
+    nx = float(np.linalg.norm(x_b))
+    if nx < 1e-9:  # thrust horizontal along the heading: keep a level x
+        x_b = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    else:
+        x_b = x_b / nx
+    y_b = np.cross(z_b, x_b)
+    r = np.column_stack([x_b, y_b, z_b])
+    return _quat_from_matrix(r)
+
+
+def _quat_from_matrix(r: np.ndarray) -> np.ndarray:
+    """Rotation matrix (body -> NED) -> [x, y, z, w] with w >= 0 (largest-component branch)."""
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(1.0 + tr)
+        q = np.array([(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s])
+    else:
+        i = int(np.argmax([r[0, 0], r[1, 1], r[2, 2]]))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(max(1e-12, 1.0 + r[i, i] - r[j, j] - r[k, k]))
+        q = np.zeros(4)
+        q[i] = 0.25 * s
+        q[j] = (r[j, i] + r[i, j]) / s
+        q[k] = (r[k, i] + r[i, k]) / s
+        q[3] = (r[k, j] - r[j, k]) / s
+    if q[3] < 0.0:
+        q = -q
+    return q / float(np.linalg.norm(q))
+
+
+class PositionControl:
+    """PX4-style cascaded position -> velocity -> acceleration -> thrust-vector -> attitude -> rate law.
+
+    Pure: :meth:`update` takes the state and the reference (p, v, a NED, yaw, yaw rate) and returns
+    (body rates [rad/s], normalized collective, attitude setpoint [x, y, z, w]).  Limits: ``vel_max`` =
+    (horizontal, up, down) [m/s] on the velocity setpoint; ``tilt_max_rad``; ``thr_min``/``thr_max``
+    (normalized); ``rate_max_rad_s``.  The hover throttle means 1 g of acceleration.
+    """
+
+    def __init__(self, gains: PosGains, hover: HoverThrust, *, vel_max=(12.0, 3.0, 1.5), tilt_max_rad=0.785,
+                 thr_min=0.12, thr_max=1.0, rate_max_rad_s=(3.84, 3.84, 3.49)):
+        self.gains, self.hover = gains, hover
+        self.vel_max = tuple(float(x) for x in vel_max)
+        self.tilt_max_rad, self.thr_min, self.thr_max = float(tilt_max_rad), float(thr_min), float(thr_max)
+        self.rate_max_rad_s = tuple(float(x) for x in rate_max_rad_s)
+        self.vel_int = np.zeros(3)
+        self._v_prev: np.ndarray | None = None
+        self._dv_filt = np.zeros(3)
+
+    def reset(self) -> None:
+        self.vel_int[:] = 0.0
+        self._v_prev = None
+        self._dv_filt[:] = 0.0
+
+    def velocity_setpoint(self, p, p_ref, v_ref) -> np.ndarray:
+        """v_sp = pos_p (p_ref - p) + v_ref, horizontal norm limited to vel_max[0], z to [-up, +down]."""
+        g = self.gains
+        v_sp = np.asarray(g.pos_p) * (p_ref - p) + v_ref
+        h = float(np.hypot(v_sp[0], v_sp[1]))
+        if h > self.vel_max[0]:
+            v_sp[:2] *= self.vel_max[0] / h
+        v_sp[2] = min(self.vel_max[2], max(-self.vel_max[1], v_sp[2]))
+        return v_sp
+
+    def update(self, state: VehicleState, p_ref, v_ref, a_ref, yaw: float, yaw_rate: float, dt: float,
+               *, position: bool = True):
+        """One step at period dt [s].  ``position=False``: velocity control only (v_ref is the setpoint)."""
+        g, gv = self.gains, self.hover.gravity
+        p, v = np.asarray(state.p, dtype=float), np.asarray(state.v, dtype=float)
+        v_sp = self.velocity_setpoint(p, np.asarray(p_ref, float), np.asarray(v_ref, float)) if position \
+            else np.asarray(v_ref, dtype=float).copy()
+        if not position:
+            h = float(np.hypot(v_sp[0], v_sp[1]))
+            if h > self.vel_max[0]:
+                v_sp[:2] *= self.vel_max[0] / h
+            v_sp[2] = min(self.vel_max[2], max(-self.vel_max[1], v_sp[2]))
+        # velocity PID -> acceleration setpoint (D on the measured acceleration, low-passed)
+        if self._v_prev is None:
+            self._v_prev = v.copy()
+        alpha = dt / (dt + 1.0 / (2.0 * math.pi * g.vel_d_cutoff_hz))
+        self._dv_filt += alpha * ((v - self._v_prev) / dt - self._dv_filt)
+        self._v_prev = v.copy()
+        e = v_sp - v
+        acc = np.asarray(g.vel_p) * e + self.vel_int - np.asarray(g.vel_d) * self._dv_filt + np.asarray(a_ref)
+        # thrust direction from the horizontal acceleration and 1 g up, tilt-limited
+        z_b = np.array([-acc[0], -acc[1], gv])
+        z_b /= float(np.linalg.norm(z_b))
+        tilt = math.acos(min(1.0, z_b[2]))
+        if tilt > self.tilt_max_rad:
+            hdir = z_b[:2] / max(1e-12, float(np.hypot(z_b[0], z_b[1])))
+            z_b = np.array([hdir[0] * math.sin(self.tilt_max_rad), hdir[1] * math.sin(self.tilt_max_rad),
+                            math.cos(self.tilt_max_rad)])
+        # collective so that the vertical component gives acc[2] (hover throttle = 1 g)
+        hov = self.hover.hover_throttle
+        thr_z = acc[2] * hov / gv - hov  # NED: negative = up
+        collective = -thr_z / z_b[2]
+        sat_hi, sat_lo = collective >= self.thr_max, collective <= self.thr_min
+        collective = min(self.thr_max, max(self.thr_min, collective))
+        # integrator with anti-windup: stop integrating z into the saturated side, xy when tilt-limited
+        ii = np.asarray(g.vel_i) * e * dt
+        if (sat_hi and e[2] < 0.0) or (sat_lo and e[2] > 0.0):
+            ii[2] = 0.0
+        if tilt > self.tilt_max_rad:
+            ii[:2] = 0.0
+        self.vel_int = np.clip(self.vel_int + ii, -g.vel_i_max, g.vel_i_max)
+        thr_vec = -z_b * collective
+        q_sp = thrust_to_attitude(thr_vec, yaw)
+        w_ff = rot_bi(q_sp).T @ np.array([0.0, 0.0, yaw_rate])  # world yaw rate in setpoint body axes
+        rates = attitude_rates(state.q, q_sp, g.att_p, self.rate_max_rad_s, w_ff)
+        return rates, float(collective), q_sp
+
+
+@dataclass(frozen=True)
 class NavConfig:
     """The limits and gains a personality gives its navigator (see px4.py / ardupilot.py for the values)."""
 
     hover_throttle: float
-    gains: PIDGains
+    gains: PosGains
     rate_hz: float = 250.0
     thr_min: float = 0.12  # normalized collective limits in flight
     thr_max: float = 1.0
@@ -105,13 +257,16 @@ class NavConfig:
     xy_speed: float = 5.0  # m/s: cruise speed of goto()
     up_speed: float = 3.0  # m/s
     down_speed: float = 1.5  # m/s
+    xy_vel_max: float = 12.0  # m/s: MPC_XY_VEL_MAX, the limit on any horizontal velocity setpoint
+    up_vel_max: float = 3.0  # m/s: MPC_Z_VEL_MAX_UP
+    down_vel_max: float = 1.5  # m/s: MPC_Z_VEL_MAX_DN
     xy_accel: float = 2.0  # m/s^2: acceleration of the reference
     z_accel: float = 1.5
     ground_cut_s: float = 0.5  # land(): ramp the collective to zero over this time after ground contact
 
 
 class Navigator:
-    """Reference generation + cascaded PID (rates output) for the autopilot's position-controlled modes.
+    """Reference generation + :class:`PositionControl` for the autopilot's position-controlled modes.
 
     Use: set a goal with :meth:`hold`, :meth:`goto`, :meth:`takeoff`, :meth:`land`, :meth:`set_velocity`
     (each keeps the current reference, so switching is bumpless), then call :meth:`update` at ``rate_hz``.
@@ -122,7 +277,7 @@ class Navigator:
         self.mass_kg = float(vehicle.params.mass_kg)  # the autopilot knows its own airframe
         self.gravity = float(vehicle.params.gravity_m_s2)
         self.inertia = tuple(float(x) for x in vehicle.params.inertia_kg_m2)
-        self.pid: PID | None = None
+        self.ctl: PositionControl | None = None
         self.configure(cfg)
         self._p_ref = np.zeros(3)
         self._v_ref = np.zeros(3)
@@ -143,19 +298,16 @@ class Navigator:
 
     # -- configuration -----------------------------------------------------------------------------
     def configure(self, cfg: NavConfig) -> None:
-        """(Re)build the thrust model and the PID from cfg, keeping the PID's integrators."""
+        """(Re)build the thrust normalisation and the position controller from cfg, keeping its integrator."""
         self.cfg = cfg
-        self.thrust_model = ThrustModel.from_hover(cfg.hover_throttle, self.mass_kg, self.gravity, 0.0)
-        tmax = self.thrust_model.max_thrust_n
-        limits = Limits(thrust_n=(cfg.thr_min * tmax, cfg.thr_max * tmax), tilt_max_rad=cfg.tilt_max_rad,
-                        rate_max_rad_s=tuple(cfg.rate_max_rad_s))
-        setup = ControllerSetup(output="rates", rate_hz=cfg.rate_hz, nominal_mass_kg=self.mass_kg,
-                                nominal_inertia_kg_m2=self.inertia, gravity_m_s2=self.gravity,
-                                mass_bounds_kg=(0.1 * self.mass_kg, 10.0 * self.mass_kg), limits=limits)
-        old = self.pid
-        self.pid = PID(setup, cfg.gains)
+        self.thrust_model = HoverThrust(cfg.hover_throttle, self.mass_kg, self.gravity)
+        old = self.ctl
+        self.ctl = PositionControl(cfg.gains, self.thrust_model,
+                                   vel_max=(cfg.xy_vel_max, cfg.up_vel_max, cfg.down_vel_max),
+                                   tilt_max_rad=cfg.tilt_max_rad, thr_min=cfg.thr_min, thr_max=cfg.thr_max,
+                                   rate_max_rad_s=cfg.rate_max_rad_s)
         if old is not None:
-            self.pid._xs[:] = old._xs
+            self.ctl.vel_int[:] = old.vel_int
 
     @property
     def dt(self) -> float:
@@ -163,7 +315,7 @@ class Navigator:
 
     def reset(self, state: VehicleState) -> None:
         """Forget integrators and restart the reference at the current state (e.g. at take-off)."""
-        self.pid.reset(state)
+        self.ctl.reset()
         self._p_ref = state.p.copy()
         self._v_ref = np.zeros(3)
         self._started = True
@@ -285,20 +437,17 @@ class Navigator:
         if not self._started:
             self.reset(state)
         self._advance_reference(state, self.dt)
-        ref = Reference(self._p_ref.copy(), self._v_ref.copy(), self._a_ref.copy(), yaw=self._yaw,
-                        yaw_rate=self._yaw_rate)
-        cmd = self.pid.update(now, state, ref)
-        thrust = self.thrust_model.to_normalized(cmd.thrust_n)
+        rates, thrust, q_d = self.ctl.update(state, self._p_ref, self._v_ref, self._a_ref, self._yaw,
+                                             self._yaw_rate, self.dt)
         if self._landing and on_ground:
             if self._contact_t is None:
                 self._contact_t = now
             k = max(0.0, 1.0 - (now - self._contact_t) / max(self.cfg.ground_cut_s, 1e-3))
             thrust *= k
-            self.pid.reset(state)  # no windup against the ground
+            self.ctl.reset()  # no windup against the ground
         elif self._landing:
             self._contact_t = None
-        rates = np.asarray(cmd.rates, dtype=float)
-        self.last_thrust, self.last_rates, self.last_q_d = thrust, rates, np.asarray(cmd.q_d, dtype=float)
+        self.last_thrust, self.last_rates, self.last_q_d = thrust, rates, q_d
         return rates, thrust
 
 
@@ -312,7 +461,7 @@ class VerticalController:
     a_ned = vel_p (vz_sp - vz) + I,  vz_sp = -climb + pos_p (z_t - z),  T = m (g - a_ned) / cos(tilt).
     """
 
-    def __init__(self, mass_kg: float, gravity: float, thrust_model: ThrustModel, *, pos_p: float = 1.0,
+    def __init__(self, mass_kg: float, gravity: float, thrust_model: HoverThrust, *, pos_p: float = 1.0,
                  vel_p: float = 4.0, vel_i: float = 2.0, i_max: float = 5.0, thr_min: float = 0.05,
                  thr_max: float = 1.0):
         self.mass_kg, self.gravity = float(mass_kg), float(gravity)
@@ -380,12 +529,12 @@ class LandDetector:
 
 
 def default_px4_gains(att_p=(4.0, 4.0, 2.8), xy_p=0.95, z_p=1.0, xy_vel=(1.8, 0.4, 0.2),
-                      z_vel=(4.0, 2.0, 0.0)) -> PIDGains:
-    """PX4 mc_pos_control defaults (MPC_XY_P, MPC_Z_P, MPC_*_VEL_{P,I,D}_ACC) and MC_*_P in PIDGains form."""
-    return replace(PIDGains(), pos_p=(xy_p, xy_p, z_p), vel_p=(xy_vel[0], xy_vel[0], z_vel[0]),
-                   vel_i=(xy_vel[1], xy_vel[1], z_vel[1]), vel_d=(xy_vel[2], xy_vel[2], z_vel[2]),
-                   vel_i_max=5.0, vel_d_cutoff_hz=5.0, att_p=tuple(att_p))
+                      z_vel=(4.0, 2.0, 0.0)) -> PosGains:
+    """PX4 mc_pos_control defaults (MPC_XY_P, MPC_Z_P, MPC_*_VEL_{P,I,D}_ACC) and MC_*_P."""
+    return PosGains(pos_p=(xy_p, xy_p, z_p), vel_p=(xy_vel[0], xy_vel[0], z_vel[0]),
+                    vel_i=(xy_vel[1], xy_vel[1], z_vel[1]), vel_d=(xy_vel[2], xy_vel[2], z_vel[2]),
+                    vel_i_max=5.0, vel_d_cutoff_hz=5.0, att_p=tuple(float(x) for x in att_p))
 
 
-__all__ = ["Navigator", "NavConfig", "VerticalController", "LandDetector", "attitude_rates", "integrate_attitude",
+__all__ = ["Navigator", "NavConfig", "PositionControl", "PosGains", "HoverThrust", "thrust_to_attitude", "VerticalController", "LandDetector", "attitude_rates", "integrate_attitude",
            "slew", "yaw_of", "level_quat", "default_px4_gains"]

@@ -26,7 +26,7 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from offboard.link.frames import from_mavlink_quat
+from sitl_mock.frames import quat_from_wire as from_mavlink_quat
 from sitl_mock.autopilot._common import (
     ACCEPTED, AUTOPILOT_VERSION, ATTITUDE, ATTITUDE_QUATERNION, ATTITUDE_TARGET, BATTERY_STATUS, CRITICAL, DENIED,
     EXTENDED_SYS_STATE, GLOBAL_POSITION_INT, GPS_RAW_INT, HEARTBEAT, HIGHRES_IMU, HOME_POSITION, INFO,

@@ -1,0 +1,8 @@
+"""Pure data shared by the app (``offboard``) and the bundled vehicle (``sitl_mock``), owned by neither.
+
+* :mod:`flightdata.config` -- the YAML reader whose errors name the file and the field;
+* :mod:`flightdata.state` -- :class:`VehicleState` (NED / FRD, quaternion [x, y, z, w]);
+* :mod:`flightdata.airframe` -- the description of a quadrotor airframe (mass, inertia, motors, rate loop).
+
+It imports neither ``offboard`` nor ``sitl_mock`` (tests/unit/test_layering.py).
+"""
