@@ -256,7 +256,7 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
             say(f"starting the bundled mock ({opts.personality}, {'lockstep' if opts.lockstep else 'real time'})")
             own_mock = start_bundled_mock(opts, sc, rate, run_dir)
         url = own_mock.url
-    from sitl_mock.tlog import TlogWriter
+    from flightdata.tlog import TlogWriter
 
     tlog = TlogWriter(run_dir / "flight.tlog")
     ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))

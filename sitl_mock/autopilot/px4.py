@@ -281,8 +281,9 @@ class PX4Autopilot(CoreAutopilot):
         return self._ob_last is not None and now - self._ob_last < float(self.params["COM_OF_LOSS_T"])
 
     def offboard_signal_established(self, now: float) -> bool:
-        """Fresh (younger than COM_OF_LOSS_T) and received continuously at > 2 Hz for more than 1 s."""
-        return self.offboard_signal_present(now) and now - self._ob_start >= 1.0
+        """What PX4 v1.15's offboard check asks for a switch to Offboard (offboardCheck.cpp): a setpoint younger
+        than COM_OF_LOSS_T -- one is enough, no 1 s stream (measured on the real SIH, protocol.md section 5)."""
+        return self.offboard_signal_present(now)
 
     # =============================================================================================
     # messages

@@ -69,7 +69,7 @@ async def _fly(hover: float) -> dict:
         r["q0"] = (q.w, q.x, q.y, q.z)
         await act.arm()
         r["armed1"] = await _first(tel.subscribe_armed(), cond=bool)
-        # a setpoint before start (MAVSDK checks it), then > 1 s of its 20 Hz stream before PX4 accepts
+        # a setpoint before start (MAVSDK checks it); PX4 v1.15 needs no more than that one recent setpoint
         await off.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, hover + 0.12))
         await asyncio.sleep(1.2)
         await off.start()

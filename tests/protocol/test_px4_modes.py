@@ -22,12 +22,13 @@ def test_offboard_refused_without_stream():
     assert out.rejected
 
 
-def test_offboard_accepted_after_one_second_of_20hz_stream():
+def test_offboard_accepted_after_a_single_setpoint_younger_than_com_of_loss_t():
     sim = Sim()
-    sim.stream(lambda s: rates_setpoint(thrust=0.0), 20.0)
-    sim.run(0.6)
-    assert ack_of(sim.command(176, 1, 6, 0)).result == TEMP_REJ  # streaming, but for less than 1 s
-    sim.run(0.6)
+    sim.send(rates_setpoint(thrust=0.0))
+    sim.run(1.05)  # older than COM_OF_LOSS_T (1 s): no signal
+    assert ack_of(sim.command(176, 1, 6, 0)).result == TEMP_REJ
+    sim.send(rates_setpoint(thrust=0.0))  # ONE fresh setpoint is enough on PX4 v1.15 (MAVSDK's usual flow)
+    sim.run(0.05)
     out = sim.command(176, 1, 6, 0)
     assert ack_of(out).result == ACCEPTED
     hb = sim.heartbeat()
@@ -36,11 +37,14 @@ def test_offboard_accepted_after_one_second_of_20hz_stream():
     assert hb.base_mode == 1  # disarmed body-rate offboard: no STABILIZE/GUIDED/AUTO bits (protocol.md section 4)
 
 
-def test_slow_stream_is_not_an_offboard_signal():
-    sim = Sim()
-    sim.stream(lambda s: rates_setpoint(thrust=0.0), 1.0)  # 1 Hz < 2 Hz: every gap restarts the stream
-    sim.run(3.0)
-    assert ack_of(sim.command(176, 1, 6, 0)).result == TEMP_REJ
+def test_offboard_signal_is_the_age_of_the_last_setpoint_against_com_of_loss_t():
+    sim = Sim(params={"COM_OF_LOSS_T": 0.5})  # the real SIH airframe's value
+    sim.send(rates_setpoint(thrust=0.0))
+    sim.run(0.6)
+    assert ack_of(sim.command(176, 1, 6, 0)).result == TEMP_REJ  # 0.6 s old > 0.5 s
+    sim.send(rates_setpoint(thrust=0.0))
+    sim.run(0.4)
+    assert ack_of(sim.command(176, 1, 6, 0)).result == ACCEPTED  # 0.4 s old
 
 
 def test_packed_custom_mode_in_param2_acks_accepted_and_changes_nothing():
