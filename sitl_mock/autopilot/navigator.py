@@ -215,6 +215,26 @@ class PositionControl:
         self._v_prev = v.copy()
         e = v_sp - v
         acc = np.asarray(g.vel_p) * e + self.vel_int - np.asarray(g.vel_d) * self._dv_filt + np.asarray(a_ref)
+        rates, collective, q_sp, tilt_limited, sat_hi, sat_lo = self._thrust(state, acc, yaw, yaw_rate)
+        # integrator with anti-windup: stop integrating z into the saturated side, xy when tilt-limited
+        ii = np.asarray(g.vel_i) * e * dt
+        if (sat_hi and e[2] < 0.0) or (sat_lo and e[2] > 0.0):
+            ii[2] = 0.0
+        if tilt_limited:
+            ii[:2] = 0.0
+        self.vel_int = np.clip(self.vel_int + ii, -g.vel_i_max, g.vel_i_max)
+        return rates, collective, q_sp
+
+    def acceleration(self, state: VehicleState, a_sp, yaw: float, yaw_rate: float = 0.0):
+        """Acceleration setpoint a_sp [m/s^2, NED, gravity excluded] alone (PX4 offboard acceleration control):
+        the thrust vector that gives it, tilt- and thrust-limited -> (rates, collective, attitude setpoint)."""
+        a = np.asarray(a_sp, dtype=float)
+        if not np.all(np.isfinite(a)):
+            a = np.zeros(3)
+        return self._thrust(state, a, yaw, yaw_rate)[:3]
+
+    def _thrust(self, state: VehicleState, acc: np.ndarray, yaw: float, yaw_rate: float):
+        g, gv = self.gains, self.hover.gravity
         # thrust direction from the horizontal acceleration and 1 g up, tilt-limited
         z_b = np.array([-acc[0], -acc[1], gv])
         z_b /= float(np.linalg.norm(z_b))
@@ -229,18 +249,11 @@ class PositionControl:
         collective = -thr_z / z_b[2]
         sat_hi, sat_lo = collective >= self.thr_max, collective <= self.thr_min
         collective = min(self.thr_max, max(self.thr_min, collective))
-        # integrator with anti-windup: stop integrating z into the saturated side, xy when tilt-limited
-        ii = np.asarray(g.vel_i) * e * dt
-        if (sat_hi and e[2] < 0.0) or (sat_lo and e[2] > 0.0):
-            ii[2] = 0.0
-        if tilt > self.tilt_max_rad:
-            ii[:2] = 0.0
-        self.vel_int = np.clip(self.vel_int + ii, -g.vel_i_max, g.vel_i_max)
         thr_vec = -z_b * collective
         q_sp = thrust_to_attitude(thr_vec, yaw)
         w_ff = rot_bi(q_sp).T @ np.array([0.0, 0.0, yaw_rate])  # world yaw rate in setpoint body axes
         rates = attitude_rates(state.q, q_sp, g.att_p, self.rate_max_rad_s, w_ff)
-        return rates, float(collective), q_sp
+        return rates, float(collective), q_sp, tilt > self.tilt_max_rad, sat_hi, sat_lo
 
 
 @dataclass(frozen=True)
@@ -382,7 +395,12 @@ class Navigator:
             self.reset(state)
         if self._h_mode != "vel" or self._v_mode != "vel":
             self._p_ref = state.p.copy()
-        self._v_cmd = np.asarray(v_ned, dtype=float).copy()
+        v = np.asarray(v_ned, dtype=float).copy()
+        h = float(np.hypot(v[0], v[1]))
+        if h > self.cfg.xy_vel_max:  # MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP / _DN bound any velocity setpoint
+            v[:2] *= self.cfg.xy_vel_max / h
+        v[2] = min(self.cfg.down_vel_max, max(-self.cfg.up_vel_max, v[2]))
+        self._v_cmd = v
         self._h_mode = self._v_mode = "vel"
         self._landing = False
         if yaw is not None:

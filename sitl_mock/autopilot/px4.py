@@ -96,7 +96,8 @@ NORMAL_STREAMS = {
 _NAV_PARAMS = ("MPC_THR_HOVER", "MPC_THR_MIN", "MPC_TILTMAX_AIR", "MPC_XY_CRUISE", "MPC_XY_P", "MPC_XY_VEL_D_ACC",
                "MPC_XY_VEL_I_ACC", "MPC_XY_VEL_P_ACC", "MPC_Z_P", "MPC_Z_VEL_I_ACC", "MPC_Z_VEL_MAX_DN",
                "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_P_ACC", "MC_ROLL_P", "MC_PITCH_P", "MC_YAW_P", "MC_ROLLRATE_MAX",
-               "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")
+               "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX", "MPC_XY_VEL_MAX", "MPC_ACC_HOR", "MPC_ACC_UP_MAX",
+               "MPC_ACC_DOWN_MAX")
 
 
 class PX4Autopilot(CoreAutopilot):
@@ -168,7 +169,10 @@ class PX4Autopilot(CoreAutopilot):
         return NavConfig(hover_throttle=p["MPC_THR_HOVER"], gains=gains, rate_hz=self._nav_rate_hz,
                          thr_min=p["MPC_THR_MIN"], thr_max=1.0, tilt_max_rad=math.radians(p["MPC_TILTMAX_AIR"]),
                          rate_max_rad_s=self._rate_max(), xy_speed=p["MPC_XY_CRUISE"],
-                         up_speed=p["MPC_Z_VEL_MAX_UP"], down_speed=p["MPC_Z_VEL_MAX_DN"])
+                         up_speed=p["MPC_Z_VEL_MAX_UP"], down_speed=p["MPC_Z_VEL_MAX_DN"],
+                         xy_vel_max=p["MPC_XY_VEL_MAX"], up_vel_max=p["MPC_Z_VEL_MAX_UP"],
+                         down_vel_max=p["MPC_Z_VEL_MAX_DN"], xy_accel=p["MPC_ACC_HOR"],
+                         z_accel=min(p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"]))
 
     def _rate_max(self):
         p = self.params
@@ -377,10 +381,13 @@ class PX4Autopilot(CoreAutopilot):
         pos_used = [not (mask & b) for b in (1, 2, 4)]
         vel_used = [not (mask & b) for b in (8, 16, 32)]
         acc_used = any(not (mask & b) for b in (64, 128, 256))
-        if not (any(pos_used) or any(vel_used)):
-            why = "acceleration-only setpoints not emulated" if acc_used else "no position or velocity"
-            return Outcome(rejected=f"SET_POSITION_TARGET_LOCAL_NED: {why}")
-        used = [x for x, u in zip(pos, pos_used) if u] + [x for x, u in zip(vel, vel_used) if u]
+        acc = [float(msg.afx), float(msg.afy), float(msg.afz)]
+        if not (any(pos_used) or any(vel_used) or acc_used):
+            return Outcome(rejected="SET_POSITION_TARGET_LOCAL_NED: no position, velocity or acceleration")
+        if acc_used and mask & 512:
+            return Outcome(rejected="SET_POSITION_TARGET_LOCAL_NED: force setpoints (bit 512) not supported")
+        used = [x for x, u in zip(pos, pos_used) if u] + [x for x, u in zip(vel, vel_used) if u] + \
+            ([x for x in acc] if acc_used and not (any(pos_used) or any(vel_used)) else [])
         yaw = None if mask & 1024 else float(msg.yaw)
         yaw_rate = None if mask & 2048 else float(msg.yaw_rate)
         extra = [v for v in (yaw, yaw_rate) if v is not None]
@@ -390,6 +397,8 @@ class PX4Autopilot(CoreAutopilot):
         if any(pos_used):
             p = np.array([x if u else float(s.p[i]) for i, (x, u) in enumerate(zip(pos, pos_used))])
             sp = {"kind": "position", "p": p, "yaw": yaw, "yaw_rate": yaw_rate, "mask": mask}
+        elif not any(vel_used):  # acceleration only (PX4 control_mode: acceleration, mc_pos_control feed-forward)
+            sp = {"kind": "acceleration", "a": np.array(acc), "yaw": yaw, "yaw_rate": yaw_rate, "mask": mask}
         else:
             v = np.array([x if u else 0.0 for x, u in zip(vel, vel_used)])
             sp = {"kind": "velocity", "v": v, "yaw": yaw, "yaw_rate": yaw_rate, "mask": mask}
@@ -748,6 +757,16 @@ class PX4Autopilot(CoreAutopilot):
         if kind == "attitude":
             rates = attitude_rates(s.q, sp["q"], self._att_gains(), self._rate_max())
             self._command(rates, sp["thrust"], sp["q"], sp["mask"])
+            self._ob_new = False
+            return
+        if kind == "acceleration":
+            if sp["yaw"] is not None:
+                self._level_yaw = float(sp["yaw"])
+            elif sp["yaw_rate"] is not None:
+                self._level_yaw = math.remainder(self._level_yaw + float(sp["yaw_rate"]) * self.nav.dt, 2 * math.pi)
+            rates, thrust, q_sp = self.nav.ctl.acceleration(s, sp["a"], self._level_yaw,
+                                                            float(sp["yaw_rate"] or 0.0))
+            self._command(rates, thrust, q_sp, 128)
             self._ob_new = False
             return
         if self._ob_new:

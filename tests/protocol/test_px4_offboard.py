@@ -184,3 +184,64 @@ def test_position_setpoints_in_offboard():
     assert np.linalg.norm(sim.state.p - target) < 0.15
     assert sim.send(mav.MAVLink_set_position_target_local_ned_message(
         0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b0000_1111_1111_1000, float("nan"), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)).rejected
+
+
+def _pos_target(mask, p=(0, 0, 0), v=(0, 0, 0), a=(0, 0, 0), yaw=0.0):
+    return mav.MAVLink_set_position_target_local_ned_message(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, mask, *p, *v, *a,
+                                                             yaw, 0.0)
+
+
+VEL_ONLY = 0b0000_1111_1100_0111  # velocity used, yaw ignored
+ACC_ONLY = 0b0000_1100_0011_1111 | 1024  # acceleration used, yaw ignored
+
+
+def test_velocity_setpoints_are_held_to_px4_speed_limits_and_hold_stops_the_vehicle():
+    """The issue-12 crash: a 7.7 m/s descent setpoint; PX4 flies MPC_Z_VEL_MAX_DN (1.5 m/s), and Hold stops."""
+    sim = Sim(airborne=True)
+    sim.run(0.5)
+    sim.command(400, 1)
+    fast = (14.0, 0.0, 7.7)  # far beyond MPC_XY_VEL_MAX 12 and MPC_Z_VEL_MAX_DN 1.5
+    sim.stream(lambda s: _pos_target(VEL_ONLY, v=fast), 20.0)
+    sim.run(0.2)
+    assert ack_of(sim.command(176, 1, 6, 0)).result == ACCEPTED
+    vz_max = vx_max = 0.0
+    for _ in range(40):
+        sim.run(0.05)
+        vz_max, vx_max = max(vz_max, sim.state.v[2]), max(vx_max, sim.state.v[0])
+        if sim.height < 1.2:
+            break
+    assert vz_max < 1.5 * 1.15  # MPC_Z_VEL_MAX_DN, with the velocity loop's overshoot
+    assert ack_of(sim.command(176, 1, 4, 3)).result == ACCEPTED  # Hold
+    sim.stop_streams()
+    sim.run(4.0)
+    assert np.linalg.norm(sim.state.v) < 0.2 and not sim.vehicle.crashed and sim.height > 0.3
+
+
+def test_climb_setpoint_is_held_to_mpc_z_vel_max_up():
+    sim = Sim(airborne=True)
+    sim.run(0.2)
+    sim.stream(lambda s: _pos_target(VEL_ONLY, v=(0.0, 0.0, -8.0)), 20.0)
+    sim.run(0.1)
+    assert ack_of(sim.command(176, 1, 6, 0)).result == ACCEPTED
+    sim.run(3.0)
+    assert sim.state.v[2] == pytest.approx(-3.0, abs=0.3)  # MPC_Z_VEL_MAX_UP
+
+
+def test_acceleration_setpoints_in_offboard():
+    sim = Sim(airborne=True)
+    sim.run(0.2)
+    sim.stream(lambda s: _pos_target(ACC_ONLY, a=(1.0, 0.0, 0.0)), 20.0)
+    sim.run(0.1)
+    assert ack_of(sim.command(176, 1, 6, 0)).result == ACCEPTED
+    sim.run(1.0)
+    v1 = sim.state.v.copy()
+    sim.run(1.0)
+    ax = (sim.state.v[0] - v1[0]) / 1.0
+    # 1 m/s^2 forward asked; the airframe's linear drag (0.15 N/(m/s) on 3.5 kg) takes a little of it
+    assert ax == pytest.approx(1.0, abs=0.15)
+    assert abs(sim.state.v[2]) < 0.2  # the vertical acceleration 0 holds the climb rate
+    assert math.degrees(sim.euler[1]) == pytest.approx(-math.degrees(math.atan(1.0 / 9.8)), abs=1.5)  # nose down
+    sim.stop_streams()
+    sim.stream(lambda s: _pos_target(ACC_ONLY, a=(60.0, 0.0, 0.0)), 20.0)
+    sim.run(1.0)
+    assert sim.tilt_deg < 45.0 + 2.0  # MPC_TILTMAX_AIR
