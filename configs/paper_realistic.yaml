@@ -5,7 +5,7 @@
 # and a lower max error after settling than every baseline.
 name: paper_realistic
 description: Table 1 vehicle on four 25 N motors, PX4 body-rate path, 250 Hz
-vehicle: vehicles/paper_airframe.yaml        # TRUE: 3.5 kg, 0.045 kg m^2, motors, rate loop, ground at z = 5 m
+vehicle: vehicles/paper_airframe.yaml        # TRUE: 3.5 kg, 0.045 kg m^2, motors, rate loop, ground at z = 0
 controller:
   type: asmc
   output: rates
@@ -33,7 +33,7 @@ thrust_model:                                # N -> PX4 normalized thrust (THR_M
   max_thrust_n: 100.0                        # motor data: 4 x 25 N
   curve_factor: 0.0
 mission:
-  trajectory: {type: paper, join: {time_s: 4.0}}
-initial_state: {position_m: [1, 3, 2], velocity_m_s: [0, 0, 0], attitude_xyzw: [0, 0, 0, 1],
+  trajectory: {type: paper, offset_m: [0, 0, -5], join: {time_s: 4.0}}  # P_d starts 5 m above the ground
+initial_state: {position_m: [1, 3, -3], velocity_m_s: [0, 0, 0], attitude_xyzw: [0, 0, 0, 1],
                 body_rates_rad_s: [0, 0, 0]}
 sim: {duration_s: 20, disturbance: none}

@@ -3,14 +3,14 @@
 name: paper_airframe
 description: >-
   Table 1 mass and inertia on a PX4 quad-X with four 25 N motors (thrust-to-weight 2.9), first-order motor
-  lag, a quadratic-ish motor curve matched by THR_MDL_FAC, light linear drag, flat ground 5 m below the origin,
+  lag, a quadratic-ish motor curve matched by THR_MDL_FAC, light linear drag, flat ground at z = 0 (the local frame's origin, as PX4's EKF origin),
   and an emulated PX4 rate loop at 400 Hz with PX4's default gains.
 mass_kg: 3.5                         # Table 1
 inertia_kg_m2: [0.045, 0.045, 0.045] # Table 1, body FRD diagonal
 gravity_m_s2: 9.8                    # Table 1
 drag_n_s_m: [0.15, 0.15, 0.25]       # linear drag [N per m/s], body x/y/z, on air-relative velocity: small
                                      # (0.5 N at 3 m/s horizontally), more along body z (rotor-disc drag)
-ground_z_m: 5.0                      # NED z of flat ground: the vehicle starts 5 m above it at the origin
+ground_z_m: 0.0                      # NED z of flat ground: the local frame's origin is on the ground (z = 0)
 physics_hz: 1000                     # RK4 at 1 kHz: 30x faster than the motor lag, 2.5x the rate loop
 motors:
   arm_length_m: 0.30                 # centre to rotor hub; PX4 quad-X, arms at 45 deg (moment arm 0.212 m)

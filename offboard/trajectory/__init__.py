@@ -2,7 +2,8 @@
 
 YAML (a ``trajectory:`` mapping; every type also accepts ``join``, see :func:`join_section`)::
 
-    {type: paper, duration_s: 20}                               # duration_s optional everywhere (default inf)
+    {type: paper, duration_s: 20, offset_m: [0, 0, -5]}         # duration_s optional everywhere (default inf);
+                                                                # offset_m: P_d as printed, moved by [n, e, d]
     {type: helix, radius_m: 2, period_s: 10 | angular_rate_rad_s: 0.6, climb_rate_m_s: 0.3,
      center_m: [0, 0, -2] | center_m: [0, 0] + altitude_m: 2, phase_deg: 0, direction: cw | ccw,
      yaw: tangent | fixed, yaw_deg: 0}
@@ -89,8 +90,11 @@ def _clockwise(sec: Section) -> bool:
 
 
 def _paper(sec: Section) -> Trajectory:
-    sec.check_keys(_COMMON)
-    return PaperTrajectory(_duration(sec))
+    sec.check_keys(_COMMON | {"offset_m"})
+    traj = PaperTrajectory(_duration(sec))
+    if sec.has("offset_m"):
+        return Shifted(traj, sec.vector("offset_m", 3))  # the printed P_d, placed in the local frame
+    return traj
 
 
 def _helix(sec: Section) -> Trajectory:

@@ -178,12 +178,12 @@ class CoreAutopilot:
                 return Outcome(replies=[Reply(mav.MAVLink_ping_message(int(msg.time_usec), int(msg.seq),
                                                                        source.sysid, source.compid), source.link)])
             return Outcome(rejected="PING response (not a request) ignored")
-        if kind == "MISSION_REQUEST_LIST":
-            if int(msg.target_system) != self.sysid:
-                return Outcome(rejected="MISSION_REQUEST_LIST for another system")
-            mtype = int(getattr(msg, "mission_type", 0))
-            return Outcome(replies=[Reply(mav.MAVLink_mission_count_message(source.sysid, source.compid, 0, mtype),
-                                          source.link)])
+        if kind.startswith("MISSION_"):
+            replies = self.missions.handle(msg, self.sysid, self.compid, source.sysid, source.compid)
+            if replies is not None:
+                if not replies and kind != "MISSION_ACK":
+                    return Outcome(rejected=f"{kind} for another system")
+                return Outcome(replies=[Reply(r, source.link) for r in replies])
         if kind in ("HEARTBEAT", "SYSTEM_TIME", "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE", "COMMAND_ACK"):
             return Outcome()
         return None

@@ -11,8 +11,8 @@ controller:
     asmc: {c: 3.0, k_s: 20, k_omega: 15, k_q: 15, k_beta: 20, gamma: 0.5, alpha: 4, s_max: 1.0, coupling_max: 1.0}
 thrust_model: {max_thrust_n: 100.0}
 mission:
-  trajectory: {type: circle, radius_m: 3, speed_m_s: 3, center_m: [0, 0, -3], join: {time_s: 3}}
-initial_state: {position_m: [0, 0, -3]}
+  trajectory: {type: circle, radius_m: 3, speed_m_s: 3, center_m: [0, 0, -8], join: {time_s: 3}}
+initial_state: {position_m: [0, 0, -8]}
 sim:
   duration_s: 15
   seed: 3

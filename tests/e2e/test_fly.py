@@ -186,7 +186,7 @@ def test_sigint_mid_flight_hands_back_to_a_px4_mode(tmp_path):
     try:
         def airborne():
             ap = srv.autopilot
-            return ap.nav_state == "OFFBOARD" and ap.armed and srv.vehicle.true_state().p[2] < 5.0 - 1.0
+            return ap.nav_state == "OFFBOARD" and ap.armed and srv.vehicle.true_state().p[2] < -1.0
         assert _wait(airborne, 60), "the app never took off"
         os.kill(proc.pid, signal.SIGINT)
         out, err = proc.communicate(timeout=60)

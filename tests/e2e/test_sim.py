@@ -37,8 +37,8 @@ def test_body_rate_mode_at_250_hz_is_stable_from_an_offset(yaw_deg):
     (With the far-from-path bounds too loose, the 45 deg case ends in a rate-limited roll limit cycle.)"""
     base = load_scenario(ROOT / "configs/paper_realistic.yaml")
     assert base.setup.rate_hz == 250 and base.setup.output == "rates"
-    init = replace(base.initial, p=np.array([0.0, 0.0, -3.0]), q=quat_from_yaw(math.radians(yaw_deg)))
-    mission = Section({"trajectory": {"type": "hover", "position_m": [0.7071, -0.7071, -3.0], "yaw_deg": yaw_deg}},
+    init = replace(base.initial, p=np.array([0.0, 0.0, -8.0]), q=quat_from_yaw(math.radians(yaw_deg)))
+    mission = Section({"trajectory": {"type": "hover", "position_m": [0.7071, -0.7071, -8.0], "yaw_deg": yaw_deg}},
                       "test", "mission")
     res = simulate(replace(base, initial=init, mission=mission).with_overrides(duration_s=8.0))
     err = np.linalg.norm(res.log["e"], axis=1)

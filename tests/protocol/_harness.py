@@ -18,7 +18,7 @@ from sitl_mock.vehicle import SimVehicle
 
 ROOT = Path(__file__).resolve().parents[2]
 AIRFRAME = load_vehicle(ROOT / "configs" / "vehicles" / "paper_airframe.yaml")
-GROUND_Z = AIRFRAME.ground_z_m  # 5.0
+GROUND_Z = AIRFRAME.ground_z_m  # 0.0: the local frame's origin is on the ground
 GCS = Source(link=0, sysid=255, compid=190)
 COMPANION = Source(link=1, sysid=1, compid=195)
 

@@ -184,8 +184,8 @@ def test_safety_checks_and_clamps():
 def test_flight_plan_is_smooth_from_the_ground_to_the_hand_back_point():
     sc = load_scenario("configs/paper_realistic.yaml")
     tsec = sc.mission.section("trajectory")
-    plan = build_plan(make_trajectory(tsec), 20.0, [0, 0, 5], 0.0, on_ground=True, start=sc.initial.p,
-                      join=join_section(tsec), home=[0, 0, 5])
+    plan = build_plan(make_trajectory(tsec), 20.0, [0, 0, 0], 0.0, on_ground=True, start=sc.initial.p,
+                      join=join_section(tsec), home=[0, 0, 0])
     names = [s.name for s in plan.segments]
     assert names == ["climb", "transfer", "settle", "mission", "brake", "return", "hover"]
     dt = 0.002
@@ -196,8 +196,8 @@ def test_flight_plan_is_smooth_from_the_ground_to_the_hand_back_point():
     assert np.max(np.abs(np.diff(P, axis=0) / dt - V[:-1])) < 0.05  # v is the derivative of p everywhere
     assert np.max(np.abs(np.diff(V, axis=0) / dt - A[:-1])) < 0.1
     assert np.max(np.linalg.norm(np.diff(A, axis=0), axis=1)) < 0.1  # no jump in acceleration at any join
-    assert P[0] == pytest.approx([0, 0, 5]) and np.linalg.norm(V[0]) == 0.0
-    assert P[-1] == pytest.approx([0, 0, 2.5]) and np.linalg.norm(V[-1]) < 1e-9  # 2.5 m above home, at rest
+    assert P[0] == pytest.approx([0, 0, 0]) and np.linalg.norm(V[0]) == 0.0
+    assert P[-1] == pytest.approx([0, 0, -2.5]) and np.linalg.norm(V[-1]) < 1e-9  # 2.5 m above home, at rest
     m = plan.segment("mission")
     assert plan.sample(m.start).p == pytest.approx(sc.initial.p)  # the mission starts where the sim starts
 

@@ -15,13 +15,16 @@ from sitl_mock.plant import SensorNoise, Wind, paper_disturbance
 from sitl_mock.thrust_curve import collective_thrust_n
 from sitl_mock.vehicle import SimVehicle
 
-AIRFRAME = load_vehicle("configs/vehicles/paper_airframe.yaml")
+AIRFRAME_FILE = load_vehicle("configs/vehicles/paper_airframe.yaml")  # ground at z = 0 (the local origin)
+# these tests start at the origin in free flight 5 m above the ground (before the local frame was put on the
+# ground, the file had the ground there): same flights, same assertions
+AIRFRAME = AIRFRAME_FILE.with_changes(ground_z_m=5.0)
 TABLE1 = load_vehicle("configs/vehicles/paper_table1.yaml")
 
 
 def test_paper_airframe_config():
-    p = AIRFRAME
-    assert p.mass_kg == 3.5 and p.inertia_kg_m2 == (0.045,) * 3 and p.ground_z_m == 5.0
+    p = AIRFRAME_FILE
+    assert p.mass_kg == 3.5 and p.inertia_kg_m2 == (0.045,) * 3 and p.ground_z_m == 0.0
     assert p.motors.max_thrust_n * 4 == 100.0 and p.motors.arm_length_m == 0.30
     assert p.motors.curve_factor == p.rate_loop.thr_mdl_fac == 0.35
     assert p.rate_loop.rate_hz == 400 and p.physics_hz == 1000
