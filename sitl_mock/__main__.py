@@ -198,6 +198,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="vehicle time per answer (default 0.004 = 250 Hz)")
     g.add_argument("--seed", type=nonneg_int, default=0, help="seed of every random process (default 0)")
     g.add_argument("--duration", type=nonneg, metavar="S", help="exit after S seconds of vehicle time")
+    g.add_argument("--estimator", choices=("px4_sih", "ideal"), default="px4_sih",
+                   help="what the autopilot publishes: px4_sih (default: 125 Hz samples, noise and a boot phase "
+                        "measured on the real PX4 SIH) or ideal (the true state at every step, valid at boot)")
+    g.add_argument("--boot-s", type=nonneg, default=1.0, metavar="S",
+                   help="estimator boot phase: no valid position (arming refused) for S seconds, then the GPS "
+                        "fusion jump (default 1; the real PX4 SIH takes ~35, ArduCopter ~43)")
     g = ap.add_argument_group("link faults (seeded)")
     for name, typ, what in (("loss", probability, "datagram loss probability"),
                             ("latency-ms", nonneg, "added latency [ms]"),
@@ -252,6 +258,7 @@ def config_from_args(a, ap: argparse.ArgumentParser):
     from sitl_mock.plant import SensorNoise
     from sitl_mock.server import ServerConfig, resolve_config_path
     from sitl_mock.params import load_vehicle
+    from sitl_mock.estimator import EstimatorModel
 
     try:
         vehicle = load_vehicle(resolve_config_path(a.config))
@@ -270,7 +277,8 @@ def config_from_args(a, ap: argparse.ArgumentParser):
         vehicle=vehicle, personality=a.personality, instance=a.instance, links=a.link, speed=a.speed,
         lockstep=a.lockstep, lockstep_timeout_s=a.lockstep_timeout, lockstep_period_s=a.lockstep_period,
         seed=a.seed, link_faults=_link_faults(a), vehicle_faults=VehicleFaults(noise, tuple(events)),
-        log_path=a.log, params=dict(a.param or []), home=a.home, duration_s=a.duration)
+        log_path=a.log, params=dict(a.param or []), home=a.home, duration_s=a.duration,
+        estimator=EstimatorModel.ideal() if a.estimator == "ideal" else EstimatorModel.px4_sih(boot_s=a.boot_s))
 
 
 def main(argv=None) -> int:

@@ -50,6 +50,8 @@ sockets (benchmarks, tests of the time base).
 
 from __future__ import annotations
 
+import dataclasses
+
 import asyncio
 import collections
 import heapq
@@ -71,6 +73,7 @@ from flightdata.state import VehicleState
 from sitl_mock.autopilot.base import Outcome, Source
 from sitl_mock.link_faults import DOWN, UP, FaultChannel, LinkFaults, VehicleFaults, apply_event
 from sitl_mock.params import VehicleParams, load_vehicle
+from sitl_mock.estimator import EstimatorModel
 from sitl_mock.tlog import TlogWriter
 from sitl_mock.vehicle import SimVehicle
 
@@ -295,6 +298,9 @@ class ServerConfig:
     autopilot_hz: float | None = None  # None: the rate-loop rate (physics rate on an ideal plant); lockstep: its rate
     status_interval_s: float = 10.0  # wall seconds between summary log lines (0: never)
     trace_states: bool = False  # record (now, true state vector) after every tick in MockServer.trace
+    # what the autopilot's estimator publishes: rate, delay, noise and boot phase measured on the real PX4 SIH
+    # (sitl_mock/estimator.py); EstimatorModel.ideal() gives the state as it is at every step
+    estimator: EstimatorModel | None = field(default_factory=EstimatorModel.px4_sih)
 
     def validate(self) -> None:
         def bad(name, why):
@@ -321,6 +327,11 @@ def _default_factory(cfg: ServerConfig):
     def make(vehicle, sysid, compid, params):
         from sitl_mock.autopilot import make_autopilot
         kw: dict[str, Any] = {"sysid": sysid, "compid": compid, "params": dict(params)}
+        if cfg.estimator is not None:
+            model = dataclasses.replace(cfg.estimator, seed=cfg.estimator.seed + cfg.seed)
+            kw["estimator"] = model
+            if cfg.personality == "ardupilot":
+                kw["position_ready_s"] = model.boot_s
         if cfg.home is not None:
             try:
                 return make_autopilot(cfg.personality, vehicle, home=tuple(cfg.home), **kw)

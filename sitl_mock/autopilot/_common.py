@@ -42,6 +42,9 @@ TIMESYNC = 111
 BATTERY_STATUS = 147
 AUTOPILOT_VERSION = 148
 HOME_POSITION = 242
+GPS_GLOBAL_ORIGIN = 49
+EKF_STATUS_REPORT = 193  # ardupilotmega
+ESTIMATOR_STATUS = 230
 MESSAGE_INTERVAL = 244
 EXTENDED_SYS_STATE = 245
 PROTOCOL_VERSION = 300
@@ -230,7 +233,8 @@ class Telemetry:
             TIMESYNC: self.timesync_request, BATTERY_STATUS: self.battery_status,
             AUTOPILOT_VERSION: self.autopilot_version, HOME_POSITION: self.home_position,
             EXTENDED_SYS_STATE: self.extended_sys_state, PROTOCOL_VERSION: self.protocol_version,
-            ODOMETRY: self.odometry,
+            ODOMETRY: self.odometry, ESTIMATOR_STATUS: self.estimator_status,
+            GPS_GLOBAL_ORIGIN: self.gps_global_origin, EKF_STATUS_REPORT: self.ekf_status_report,
         }
 
     # -- state --------------------------------------------------------------------------------------
@@ -262,10 +266,34 @@ class Telemetry:
         vcov = [float("nan")] * 21
         for i, var in zip((0, 6, 11, 15, 18, 20), self.ap.velocity_variances()):
             vcov[i] = var
+        # time_usec: the estimate's sample time (PX4: timestamp_sample); reset_counter steps at the GPS fusion
         return mav.MAVLink_odometry_message(
-            int(now * 1e6), mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_LOCAL_NED, *(float(c) for c in s.p),
-            to_mavlink_quat(s.q), *(float(c) for c in s.v), float(s.w[0]), float(s.w[1]), float(s.w[2]), cov, vcov,
-            0, self.ap.estimator_type, 0)
+            int(round(min(s.t, now) * 1e6)), mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_LOCAL_NED,
+            *(float(c) for c in s.p), to_mavlink_quat(s.q), *(float(c) for c in s.v), float(s.w[0]), float(s.w[1]),
+            float(s.w[2]), cov, vcov, int(self.ap.estimator.reset_counter) % 256, self.ap.estimator_type, 0)
+
+    # -- estimator health ------------------------------------------------------------------------------
+    def estimator_status(self, now):
+        """PX4 ESTIMATOR_STATUS: flags as the real SIH sends them -- 228 before the GPS fusion (vertical only,
+        constant-position mode), 895 after (attitude, velocity, horizontal rel/abs position, predicted)."""
+        ok = self.ap.position_valid(now)
+        return mav.MAVLink_estimator_status_message(int(now * 1e6), 895 if ok else 228, 0.02, 0.02 if ok else
+                                                    float("nan"), 0.05, 0.0, 0.0, 0.0, 0.5 if ok else 0.0,
+                                                    0.8, )
+
+    def gps_global_origin(self, now):
+        ap = self.ap
+        lat, lon = ap.geo.lat_lon(np.zeros(3))
+        return mav.MAVLink_gps_global_origin_message(int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                                     int(round(ap.geo.alt(np.zeros(3)) * 1000)), int(now * 1e6))
+
+    def ekf_status_report(self, now):
+        """ArduPilot EKF_STATUS_REPORT (ardupilotmega #193): flags 167 while aligned without GPS (attitude,
+        velocities, vertical position, constant-position mode), 831 with it (horizontal rel/abs, predicted)."""
+        from pymavlink.dialects.v20 import ardupilotmega as apm
+        ok = self.ap.position_valid(now)
+        flags = 831 if ok else 167
+        return apm.MAVLink_ekf_status_report_message(flags, 0.02, 0.02 if ok else 0.0, 0.02, 0.02, 0.0)
 
     def highres_imu(self, now):
         ap = self.ap

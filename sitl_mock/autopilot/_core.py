@@ -14,6 +14,7 @@ from flightdata.state import VehicleState
 from sitl_mock.autopilot._common import Battery, Geo, Telemetry, statustext, timesync_reply
 from sitl_mock.autopilot.base import Outcome, Reply, Source
 from sitl_mock.autopilot.navigator import LandDetector, Navigator, level_quat, yaw_of
+from sitl_mock.estimator import Estimator, EstimatorModel
 
 
 class CoreAutopilot:
@@ -25,7 +26,8 @@ class CoreAutopilot:
     capabilities = 0
     flight_sw_version = 0
 
-    def _core_init(self, vehicle, sysid: int, compid: int, geo: tuple[float, float, float]):
+    def _core_init(self, vehicle, sysid: int, compid: int, geo: tuple[float, float, float],
+                   estimator: EstimatorModel | None = None):
         if vehicle.rate_controller is None:
             raise ValueError(f"{vehicle.params.name}: the autopilot personalities fly through the emulated rate "
                              "loop and need a vehicle with motors")
@@ -52,6 +54,8 @@ class CoreAutopilot:
         self._step_dt: float | None = None
         self._est_t = None
         self._est: VehicleState | None = None
+        # what the estimator publishes (rate, delay, noise, boot phase); None: the state as it is (unit tests)
+        self.estimator = Estimator(EstimatorModel.ideal() if estimator is None else estimator)
         self.last_thrust = 0.0
         self.last_rates = np.zeros(3)
         self.last_q_target = np.array([0.0, 0.0, 0.0, 1.0])
@@ -67,12 +71,19 @@ class CoreAutopilot:
         return h
 
     def _estimate(self, now: float | None = None) -> VehicleState:
-        """The autopilot's state estimate (the vehicle's measured state), computed once per vehicle step."""
+        """The autopilot's state estimate: the vehicle's measured state through the estimator model (sampled at
+        its rate, delayed, noisy, drifting before the GPS fusion), computed once per vehicle step.  Its ``t`` is
+        the sample time (ODOMETRY.time_usec)."""
         t = self.vehicle.t
         if self._est is None or self._est_t != t:
-            self._est = self.vehicle.measured_state()
+            self.estimator.observe(t, self.vehicle.measured_state())
+            self._est = self.estimator.output(t)[1]
             self._est_t = t
         return self._est
+
+    def position_valid(self, now: float) -> bool:
+        """The estimator has a horizontal position (PX4: GPS fused; ArduPilot: "EKF3 IMU0 is using GPS")."""
+        return self.estimator.valid(now)
 
     def pose_variances(self):
         n = self.vehicle.sensor_noise

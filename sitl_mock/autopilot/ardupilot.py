@@ -77,10 +77,13 @@ class ArduPilotAutopilot(CoreAutopilot):
 
     def __init__(self, vehicle, *, sysid: int = 1, compid: int = 1, params: dict | None = None,
                  position_ready_s: float = 5.0, nav_rate_hz: float = 250.0, home=ARDUPILOT_HOME,
-                 version=(4, 5, 7)):
+                 version=(4, 5, 7), estimator=None):
         if not (math.isfinite(position_ready_s) and position_ready_s >= 0):
             raise ValueError(f"position_ready_s must be >= 0, got {position_ready_s}")
-        self._core_init(vehicle, sysid, compid, home)
+        if estimator is not None:  # one boot phase: the EKF is "using GPS" when the estimator has fused it
+            import dataclasses
+            estimator = dataclasses.replace(estimator, boot_s=float(position_ready_s))
+        self._core_init(vehicle, sysid, compid, home, estimator)
         self.capabilities = (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                              | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                              | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
@@ -101,6 +104,7 @@ class ArduPilotAutopilot(CoreAutopilot):
         self._apply_curve()
         self.position_ready_s = float(position_ready_s)
         self._pos_announced = False
+        self._next_prearm = 30.0
         self.mode = STABILIZE
         self._active: tuple | None = None
         self._reenter = True
@@ -149,6 +153,9 @@ class ArduPilotAutopilot(CoreAutopilot):
     # -- state --------------------------------------------------------------------------------------
     def position_ok(self, now: float) -> bool:
         return now >= self.position_ready_s - 1e-9
+
+    def position_valid(self, now: float) -> bool:
+        return self.position_ok(now)
 
     @property
     def landed(self) -> bool:
@@ -355,7 +362,7 @@ class ArduPilotAutopilot(CoreAutopilot):
     def _arm_check(self, now: float, mode: int | None = None) -> str | None:
         mode = self.mode if mode is None else mode
         if int(self.params["ARMING_CHECK"]) != 0 and mode in REQUIRES_GPS and not self.position_ok(now):
-            return "PreArm: Need Position Estimate"
+            return "Arm: Need Position Estimate"  # the real ArduCopter's text on an arming attempt (ACK FAILED)
         if mode not in ARMABLE:
             return "Arm: Mode not armable"
         if tilt_deg(self._estimate().q) > self.params["ANGLE_MAX"] / 100.0:
@@ -376,6 +383,7 @@ class ArduPilotAutopilot(CoreAutopilot):
                 out.rejected = why
                 return FAILED
             self._set_armed(now, True)
+            self._say(out, INFO, "Arming motors", now)  # as the real ArduCopter announces it
             s = self._estimate(now)
             self.home = self._ground_below(s.p) if self.vehicle.on_ground else s.p.copy()
             self.home_q = level_quat(yaw_of(s.q))
@@ -438,6 +446,11 @@ class ArduPilotAutopilot(CoreAutopilot):
         if not self._pos_announced and self.position_ok(now):
             self._pos_announced = True
             self._say(out, INFO, "EKF3 IMU0 is using GPS", now)
+        elif not self._pos_announced and now >= self._next_prearm:
+            # the periodic pre-arm report (every 30 s while disarmed and failing, as the real ArduCopter)
+            self._next_prearm = now + 30.0
+            if int(self.params["ARMING_CHECK"]) != 0:
+                self._say(out, CRITICAL, "PreArm: Need Position Estimate", now)
         landed = self._update_land_detector(now, s, self._low_thrust(), 0.9 * self.params["MOT_THST_HOVER"])
         if self.armed and landed:
             if self.mode in (LAND, RTL) and self._has_flown:

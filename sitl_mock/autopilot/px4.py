@@ -112,10 +112,10 @@ class PX4Autopilot(CoreAutopilot):
 
     def __init__(self, vehicle, *, sysid: int = 1, compid: int = 1, params: dict | None = None,
                  manual_control: bool = True, profile: str = "onboard", nav_rate_hz: float = 250.0,
-                 home=PX4_HOME, version=(1, 15, 0)):
+                 home=PX4_HOME, version=(1, 15, 0), estimator=None):
         if profile not in ("onboard", "normal"):
             raise ValueError(f"profile must be 'onboard' or 'normal', got {profile!r}")
-        self._core_init(vehicle, sysid, compid, home)
+        self._core_init(vehicle, sysid, compid, home, estimator)
         self.profile = profile
         self.manual_control_connected = bool(manual_control)
         self.capabilities = (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -473,6 +473,10 @@ class PX4Autopilot(CoreAutopilot):
             return "Arming denied: no offboard signal"
         if not self.vehicle.on_ground:
             return "Arming denied: vehicle not landed"
+        if now is not None and not self.position_valid(now):
+            # COM_ARM_WO_GPS 0: no arming before the GPS fusion (the real SIH ACKs TEMPORARILY_REJECTED and sent
+            # no STATUSTEXT on the offboard link; the text is the mock's)
+            return "Arming denied: no valid position estimate yet (GPS not fused)"
         if tilt_deg(self._estimate().q) > 45.0:
             return "Arming denied: vehicle not level"
         return None

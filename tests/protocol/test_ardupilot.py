@@ -40,7 +40,7 @@ def test_arming_refused_until_position_estimate():
     assert ack_of(sim.command(176, 1, GUIDED)).result == ACCEPTED
     out = sim.command(400, 1)
     assert ack_of(out).result == FAILED and not sim.ap.armed
-    assert "PreArm: Need Position Estimate" in sim.statustexts()
+    assert "Arm: Need Position Estimate" in sim.statustexts()  # the real ArduCopter's text (CRITICAL)
     sim.run(3.1)
     assert "EKF3 IMU0 is using GPS" in sim.statustexts()
     assert ack_of(sim.command(400, 1)).result == ACCEPTED and sim.ap.armed

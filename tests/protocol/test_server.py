@@ -112,7 +112,12 @@ def test_pymavlink_client_arms_and_disarms_with_acks():
     with MockServer(_udpin_cfg()) as srv:
         c = _client(srv)
         assert recv(c, "HEARTBEAT", 3.0) is not None
-        ack = _command(c, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        ack = _command(c, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # during the estimator's boot phase
+        assert ack is not None and ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED, ack
+        deadline = time.monotonic() + 5.0
+        while srv.now < srv.config.estimator.boot_s + 0.05 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        ack = _command(c, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # GPS fused: arming possible
         assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
         assert ack.target_system == 255 and ack.target_component == 190
         hb = recv(c, "HEARTBEAT", 3.0, cond=lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)

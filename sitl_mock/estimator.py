@@ -1,0 +1,168 @@
+"""What the autopilot's estimator publishes: the vehicle's state sampled at the estimator's rate, delayed,
+with estimator-like noise, invalid during a boot phase and jumping when "GPS is fused".
+
+Measured on the real PX4 v1.15 SIH (tools/probe_px4_sih.py, vehicle at rest on the ground; docs/mock.md):
+
+* ODOMETRY ``time_usec`` steps by 8 ms: EKF2's output runs at 125 Hz; a 250 Hz request gives ~131 Hz of messages,
+  the default stream ~32 Hz (every 4th sample).
+* noise: sample-to-sample ~1-2 mm in position and ~5-10 mm/s in velocity, on top of a slow wander of 2-6 cm
+  (position) and 3-13 cm/s (velocity) over 8 s; attitude wander ~0.01 rad; body rates ~0.02-0.09 rad/s rms.
+* boot: for ~35 s the horizontal position dead-reckons (drifting tens of metres, covariance growing),
+  ESTIMATOR_STATUS.flags = 228 (no horizontal position), arming is TEMPORARILY_REJECTED; then GPS is fused:
+  flags 895, ODOMETRY.reset_counter steps (3 -> 7), the position jumps back near the origin.
+
+The model: a sample-and-hold at ``rate_hz`` of the state ``delay_s`` old, plus white noise per sample and a
+first-order Gauss-Markov wander (std, time constant) on position and velocity, white noise on attitude and body
+rates; during ``boot_s`` the horizontal position drifts at ``boot_drift_m_s`` (a random direction) and the
+estimate is flagged invalid; at ``boot_s`` the drift is dropped (the jump) and ``reset_counter`` increments.
+Deterministic for a seed.  :meth:`EstimatorModel.ideal` is the old behaviour (the state as it is, every step).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightdata.state import VehicleState
+from sitl_mock.rotations import quat_from_axis_angle, quat_mul, quat_normalize
+
+
+@dataclass(frozen=True)
+class EstimatorModel:
+    """Estimator output model; units SI, noise as standard deviations."""
+
+    rate_hz: float | None = 125.0  # None: a fresh estimate at every vehicle step
+    delay_s: float = 0.0  # age of the state an output sample describes
+    pos_noise_m: float = 0.002
+    pos_walk_m: float = 0.03
+    pos_walk_tau_s: float = 5.0
+    vel_noise_m_s: float = 0.006
+    vel_walk_m_s: float = 0.04
+    vel_walk_tau_s: float = 2.0
+    att_noise_rad: float = 0.001
+    gyro_noise_rad_s: tuple[float, float, float] = (0.02, 0.02, 0.01)
+    boot_s: float = 1.0  # invalid estimate this long after boot (real PX4 SIH: ~35 s; short for CI)
+    boot_drift_m_s: float = 0.3  # horizontal dead-reckoning drift before the fusion
+    seed: int = 0
+
+    @staticmethod
+    def ideal() -> "EstimatorModel":
+        """The true (or sensor-noise) state at every step, valid from boot: the mock before issue 12."""
+        return EstimatorModel(rate_hz=None, delay_s=0.0, pos_noise_m=0.0, pos_walk_m=0.0, vel_noise_m_s=0.0,
+                              vel_walk_m_s=0.0, att_noise_rad=0.0, gyro_noise_rad_s=(0.0, 0.0, 0.0), boot_s=0.0,
+                              boot_drift_m_s=0.0)
+
+    @staticmethod
+    def px4_sih(boot_s: float = 1.0, seed: int = 0) -> "EstimatorModel":
+        """The figures measured on the real PX4 v1.15 SIH (module docstring), with a short boot for CI."""
+        return EstimatorModel(boot_s=float(boot_s), seed=int(seed))
+
+    def validate(self) -> None:
+        if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise ValueError(f"estimator rate_hz must be > 0 (or None), got {self.rate_hz!r}")
+        for name in ("delay_s", "pos_noise_m", "pos_walk_m", "vel_noise_m_s", "vel_walk_m_s", "att_noise_rad",
+                     "boot_s", "boot_drift_m_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"estimator {name} must be a finite number >= 0, got {v!r}")
+        for name in ("pos_walk_tau_s", "vel_walk_tau_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"estimator {name} must be > 0, got {getattr(self, name)!r}")
+        if len(self.gyro_noise_rad_s) != 3 or not all(math.isfinite(g) and g >= 0 for g in self.gyro_noise_rad_s):
+            raise ValueError(f"estimator gyro_noise_rad_s must be 3 numbers >= 0, got {self.gyro_noise_rad_s!r}")
+
+
+class Estimator:
+    """Feed :meth:`observe` with the vehicle's (measured) state at every vehicle step; :meth:`output` is what
+    the autopilot publishes and flies on at time t.  ``valid(t)``: the position estimate is usable;
+    ``reset_counter``: ODOMETRY.reset_counter (steps at the fusion)."""
+
+    def __init__(self, model: EstimatorModel):
+        model.validate()
+        self.m = model
+        self.rng = np.random.default_rng(model.seed)
+        keep = max(0.05, 2.0 * model.delay_s + (0.0 if model.rate_hz is None else 2.0 / model.rate_hz))
+        self._keep = keep
+        self._hist: deque[tuple[float, VehicleState]] = deque()
+        self._k: int | None = None  # index of the current output sample
+        self._out: VehicleState | None = None
+        self._out_t = 0.0
+        self._pw = np.zeros(3)
+        self._vw = np.zeros(3)
+        d = self.rng.normal(size=2)
+        n = float(np.linalg.norm(d))
+        self._drift_dir = np.array([d[0] / n, d[1] / n, 0.0]) if n > 0 else np.array([1.0, 0.0, 0.0])
+        self.reset_counter = 0 if model.boot_s <= 0 else 3  # PX4 SIH boots at 3 and fuses GPS -> 7
+        self._fused = model.boot_s <= 0
+        self.fused_at: float | None = 0.0 if self._fused else None
+
+    @property
+    def ideal(self) -> bool:
+        m = self.m
+        return m.rate_hz is None and m.delay_s == 0.0 and m.boot_s == 0.0 and not any(
+            (m.pos_noise_m, m.pos_walk_m, m.vel_noise_m_s, m.vel_walk_m_s, m.att_noise_rad, *m.gyro_noise_rad_s))
+
+    def valid(self, t: float) -> bool:
+        return t >= self.m.boot_s
+
+    def observe(self, t: float, s: VehicleState) -> None:
+        self._hist.append((float(t), s))
+        while len(self._hist) > 2 and self._hist[1][0] <= t - self._keep:
+            self._hist.popleft()
+
+    def _state_at(self, t: float) -> VehicleState:
+        best = self._hist[0][1]
+        for ti, si in self._hist:
+            if ti <= t + 1e-9:
+                best = si
+            else:
+                break
+        return best
+
+    def output(self, t: float) -> tuple[float, VehicleState]:
+        """(sample time [s], published state) at vehicle time t."""
+        m = self.m
+        if not self._hist:
+            raise RuntimeError("Estimator.output before any observe()")
+        if self.ideal:
+            ts, s = self._hist[-1]
+            return ts, s
+        if m.rate_hz is None:
+            k = len(self._hist) + int(t * 1e6)  # new sample every call time
+            ts = t - m.delay_s
+        else:
+            k = int(math.floor((t - m.delay_s) * m.rate_hz + 1e-9))
+            ts = k / m.rate_hz
+        if k != self._k or self._out is None:
+            dt = 1.0 / m.rate_hz if m.rate_hz is not None else max(1e-3, t - self._out_t)
+            self._k = k
+            self._out = self._sample(ts, self._state_at(ts), dt)
+            self._out_t = ts
+        return self._out_t, self._out
+
+    def _sample(self, ts: float, s: VehicleState, dt: float) -> VehicleState:
+        m, rng = self.m, self.rng
+        a = math.exp(-dt / m.pos_walk_tau_s)
+        self._pw = a * self._pw + math.sqrt(1.0 - a * a) * m.pos_walk_m * rng.normal(size=3)
+        b = math.exp(-dt / m.vel_walk_tau_s)
+        self._vw = b * self._vw + math.sqrt(1.0 - b * b) * m.vel_walk_m_s * rng.normal(size=3)
+        p = s.p + self._pw + m.pos_noise_m * rng.normal(size=3)
+        v = s.v + self._vw + m.vel_noise_m_s * rng.normal(size=3)
+        q = np.asarray(s.q, dtype=float)
+        if m.att_noise_rad > 0:
+            e = m.att_noise_rad * rng.normal(size=3)
+            q = quat_normalize(quat_mul(q, quat_from_axis_angle(e, float(np.linalg.norm(e)))))
+        w = s.w + np.asarray(m.gyro_noise_rad_s) * rng.normal(size=3)
+        if ts < m.boot_s:  # dead reckoning before the GPS fusion: the horizontal position drifts away
+            p = p + self._drift_dir * (m.boot_drift_m_s * ts)
+        elif not self._fused:
+            self._fused = True
+            self.fused_at = ts
+            self.reset_counter += 4
+        return VehicleState(ts, p, v, q, w)
+
+
+__all__ = ["EstimatorModel", "Estimator"]

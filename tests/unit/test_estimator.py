@@ -1,0 +1,113 @@
+"""The estimator output model: sample-and-hold at the estimator rate, delay, noise, boot phase and GPS jump;
+and how the personalities publish it (ODOMETRY, ESTIMATOR_STATUS, EKF_STATUS_REPORT, arming refusals)."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "protocol"))
+from _harness import Sim, ack_of  # noqa: E402
+
+from flightdata.state import VehicleState
+from sitl_mock.estimator import Estimator, EstimatorModel
+
+QUIET = EstimatorModel(pos_noise_m=0, pos_walk_m=0, vel_noise_m_s=0, vel_walk_m_s=0, att_noise_rad=0,
+                       gyro_noise_rad_s=(0, 0, 0), boot_s=0.0)
+
+
+def _moving(t):
+    return VehicleState.make(t, p=(t, 0.0, 0.0), v=(1.0, 0.0, 0.0))
+
+
+def _run(model, t_end, dt=0.001):
+    est, out = Estimator(model), []
+    for k in range(int(round(t_end / dt)) + 1):
+        t = k * dt
+        est.observe(t, _moving(t))
+        out.append((t, *est.output(t)))
+    return est, out
+
+
+def test_sample_and_hold_at_the_estimator_rate():
+    _, out = _run(QUIET, 0.2)
+    stamps = sorted({round(ts, 6) for _, ts, _ in out})
+    assert np.allclose(np.diff(stamps), 1 / 125.0)  # EKF2's 8 ms output period on the real SIH
+    for t, ts, s in out:
+        assert t - 1 / 125.0 - 1e-9 <= ts <= t + 1e-9
+        assert s.p[0] == pytest.approx(ts, abs=1e-9)  # the state AT the sample time
+
+
+def test_delay_makes_the_published_state_older():
+    _, out = _run(EstimatorModel(**{**QUIET.__dict__, "delay_s": 0.02, "rate_hz": 1000.0}), 0.3)
+    t, ts, s = out[-1]
+    assert t - ts == pytest.approx(0.02, abs=1.1e-3)
+    assert s.p[0] == pytest.approx(t - 0.02, abs=1.1e-3)
+
+
+def test_noise_has_the_configured_size_and_is_seeded():
+    m = EstimatorModel(boot_s=0.0, seed=4)
+    _, a = _run(m, 8.0)
+    _, b = _run(m, 8.0)
+    err = np.array([s.p - [ts, 0, 0] for _, ts, s in a])
+    assert np.array_equal(err, np.array([s.p - [ts, 0, 0] for _, ts, s in b]))  # same seed, same noise
+    assert 0.005 < float(np.std(err)) < 0.08  # a few cm of wander, as measured on the SIH
+    step = np.diff(err[::8], axis=0)  # one estimator sample to the next
+    assert float(np.std(step)) < 0.01  # ... but only mm from sample to sample
+
+
+def test_boot_phase_drifts_then_jumps_back_when_gps_is_fused():
+    m = EstimatorModel(**{**QUIET.__dict__, "boot_s": 1.0, "boot_drift_m_s": 0.5})
+    est, out = _run(m, 1.5)
+    before = [s for t, ts, s in out if 0.9 < ts < 1.0]
+    after = [s for t, ts, s in out if ts > 1.05]
+    assert not est.valid(0.99) and est.valid(1.0)
+    drift = before[-1].p - [before[-1].t, 0, 0]
+    assert np.linalg.norm(drift) == pytest.approx(0.5 * before[-1].t, rel=0.05)  # dead-reckoning drift
+    assert np.linalg.norm(after[-1].p - [after[-1].t, 0, 0]) < 1e-9  # the jump: back on the truth
+    assert est.reset_counter == 7 and est.fused_at == pytest.approx(1.0, abs=0.01)  # PX4 SIH: 3 -> 7
+
+
+def test_ideal_model_is_the_state_as_it_is():
+    _, out = _run(EstimatorModel.ideal(), 0.05)
+    assert all(ts == t and s.p[0] == t for t, ts, s in out)
+
+
+@pytest.mark.parametrize("bad", [dict(rate_hz=0.0), dict(delay_s=-1.0), dict(pos_noise_m=float("nan")),
+                                 dict(pos_walk_tau_s=0.0), dict(gyro_noise_rad_s=(0.1, -1.0, 0.0))])
+def test_bad_model_is_refused_naming_the_field(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        Estimator(EstimatorModel(**bad))
+
+
+def test_px4_refuses_arming_before_the_fusion_and_reports_it():
+    sim = Sim(estimator=EstimatorModel.px4_sih(boot_s=1.0))
+    sim.run(0.2)
+    assert ack_of(sim.command(400, 1)).result == 1  # TEMPORARILY_REJECTED, as the real SIH
+    st = sim.ap.telemetry(230, sim.t)
+    assert st.flags == 228 and not sim.ap.armed
+    odo = sim.ap.telemetry(331, sim.t)
+    assert odo.reset_counter == 3
+    sim.run(1.0)
+    assert sim.ap.telemetry(230, sim.t).flags == 895
+    odo = sim.ap.telemetry(331, sim.t)
+    assert odo.reset_counter == 7 and abs(odo.z) < 0.1  # local frame: z ~ 0 on the ground
+    assert sim.t - odo.time_usec * 1e-6 <= 1 / 125.0 + 1e-6  # the sample time, not the send time
+    assert ack_of(sim.command(400, 1)).result == 0
+
+
+def test_ardupilot_refuses_arming_until_the_ekf_uses_gps_with_the_real_texts():
+    sim = Sim("ardupilot", estimator=EstimatorModel.px4_sih(), position_ready_s=1.0)
+    sim.run(0.2)
+    assert ack_of(sim.command(176, 1, 4)).result == 0  # GUIDED: accepted even before the EKF is ready
+    assert sim.ap.telemetry(193, sim.t).flags == 167
+    assert ack_of(sim.command(400, 1)).result == 4  # FAILED
+    assert "Arm: Need Position Estimate" in sim.statustexts()
+    sim.run(1.0)
+    assert "EKF3 IMU0 is using GPS" in sim.statustexts()
+    assert sim.ap.telemetry(193, sim.t).flags == 831
+    assert ack_of(sim.command(400, 1)).result == 0 and "Arming motors" in sim.statustexts()
+    assert ack_of(sim.command(22, 0, 0, 0, 0, 0, 0, 5.0)).result == 0  # NAV_TAKEOFF in GUIDED climbs
+    assert sim.run(8.0, until=lambda s: s.height > 4.8)
