@@ -23,6 +23,7 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from sitl_mock.estimator import EstimatorModel
 from sitl_mock.server import MockServer, ServerConfig
 
 
@@ -64,8 +65,14 @@ class BundledMock:
 
 def server_config(vehicle, *, personality: str, lockstep: bool, rate_hz: float, seed: int = 0, **kw) -> ServerConfig:
     """The bundled mock's config: link 0 is the app's (an ephemeral loopback port); ``links`` in kw adds more
-    after it (e.g. a GCS link a recorder listens on)."""
+    after it (e.g. a GCS link a recorder listens on).
+
+    The estimator: in real time the mock publishes what a real PX4 SIH's EKF2 does (125 Hz, noise, a short boot
+    phase; sitl_mock/estimator.py); in lockstep -- the deterministic CI flight, one control step per state --
+    the true state at every step (an estimator at its own rate would set the control rate instead)."""
     links = ["udpin://127.0.0.1:0"] + list(kw.pop("links", []))
+    if lockstep:
+        kw.setdefault("estimator", EstimatorModel.ideal())
     return ServerConfig(vehicle=vehicle, personality=personality, links=links, lockstep=lockstep,
                         lockstep_period_s=1.0 / rate_hz, seed=seed, status_interval_s=0, **kw)
 
