@@ -1,0 +1,109 @@
+"""The conformance suite's one target switch.
+
+Every test takes the fixture ``target`` and runs once per target:
+
+    mock-px4, mock-ardupilot      the bundled mock (sitl_mock), real time, in a thread, on a free loopback port
+    real-px4, real-arducopter     the real PX4 v1.15 SIH / ArduCopter SITL of ../shared/sitl (marker real_sitl;
+                                  skipped with real_sitl.skip_reason when absent); one boot per autopilot per
+                                  session (tests/conftest.py's real_px4 / real_arducopter), port set
+                                  $OFFBOARD_SITL_INSTANCE
+
+Choose targets with ``-k mock``, ``-k real-px4``, ``-m "not real_sitl"``, or
+``OFFBOARD_CONFORMANCE_TARGETS=mock-px4,real-px4`` (comma list; default all four).
+
+``target`` is session-scoped, so pytest runs every test for one target before it moves to the next: the
+real autopilot's boot wait is spent once, by the first test that needs a vehicle ready to arm
+(``target.wait_ready()``), and the test modules are numbered so the ones that need no ready vehicle come
+first (they run while the real EKF is still converging).  Each test leaves the vehicle disarmed on the ground
+(the ``vehicle`` fixture lands and disarms it whatever happened).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _link import Link  # noqa: E402
+from _target import Target  # noqa: E402
+
+ALL_TARGETS = ("mock-px4", "mock-ardupilot", "real-px4", "real-arducopter")
+
+
+def _chosen() -> list[str]:
+    env = os.environ.get("OFFBOARD_CONFORMANCE_TARGETS", "").strip()
+    if not env:
+        return list(ALL_TARGETS)
+    names = [n.strip() for n in env.split(",") if n.strip()]
+    bad = [n for n in names if n not in ALL_TARGETS]
+    if bad:
+        raise pytest.UsageError(f"OFFBOARD_CONFORMANCE_TARGETS: unknown target(s) {bad}; one of {ALL_TARGETS}")
+    return names
+
+
+def _params():
+    return [pytest.param(n, id=n, marks=[pytest.mark.real_sitl] if n.startswith("real-") else [])
+            for n in _chosen()]
+
+
+def _connect(url: str, timeout: float = 20.0) -> Link:
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return Link(url)
+        except OSError:  # ArduCopter's TCP port opens a moment after the process starts
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)
+
+
+def _mock_target(name: str, personality: str):
+    from sitl_mock.server import MockServer, ServerConfig
+
+    cfg = ServerConfig(personality=personality, links=["udpin://127.0.0.1:0"], status_interval_s=0)
+    server = MockServer(cfg).start_in_thread(timeout=180.0)  # first start compiles the numba kernels
+    started = time.monotonic()
+    link = _connect(f"udpout:127.0.0.1:{server.local_port(0)}")
+    return Target(name, "mock", personality, link, started, server=server)
+
+
+@pytest.fixture(scope="session", params=_params())
+def target(request):
+    name = request.param
+    kind, ap = name.split("-", 1)
+    if kind == "mock":
+        t = _mock_target(name, "px4" if ap == "px4" else "ardupilot")
+    else:
+        sitl = request.getfixturevalue("real_px4" if ap == "px4" else "real_arducopter")
+        url = sitl.url.replace("://", ":")
+        t = Target(name, "real", "px4" if ap == "px4" else "ardupilot", _connect(url), sitl.started_at)
+        t.notes["sitl"] = sitl
+    try:
+        hb = t.link.heartbeat(timeout=30.0)
+        assert hb is not None, f"{name}: no autopilot HEARTBEAT within 30 s on {t.link.url}"
+        yield t
+    finally:
+        t.link.close()
+        if t.server is not None:
+            t.server.stop()
+
+
+@pytest.fixture
+def vehicle(target):
+    """The target, ready to arm, left disarmed on the ground after the test whatever happened."""
+    target.wait_ready()
+    target.make_safe()
+    yield target
+    target.make_safe()
+
+
+@pytest.fixture
+def boot(target):
+    """The target as it is, possibly still booting (no ready wait); left disarmed after the test."""
+    yield target
+    target.make_safe()

@@ -1,0 +1,29 @@
+"""Arming while the autopilot is still booting (EKF without a position): refused with a reason in a
+STATUSTEXT, not ACCEPTED and then something else.  Runs first among the tests that arm, so that on the real
+autopilots it falls inside their boot phase; skipped when the target is already ready (e.g. another test
+module booted it earlier in the session)."""
+
+from __future__ import annotations
+
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+
+def test_arm_refused_before_position_estimate(boot):
+    if boot.ready():
+        pytest.skip(f"{boot.name} is already ready to arm ({boot.since_start():.0f} s after start)")
+    if boot.ardupilot:  # GUIDED needs a position estimate: what a companion computer arms in
+        ack = boot.set_mode("offboard")
+        assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    m0 = boot.link.mark()
+    ack = boot.arm()
+    assert ack is not None, "arming unanswered"
+    expected = mav.MAV_RESULT_TEMPORARILY_REJECTED if boot.px4 else mav.MAV_RESULT_FAILED
+    assert ack.result == expected, f"result {ack.result} before the EKF has a position"
+    assert not boot.wait_armed(True, 1.0), "armed although the arm command was refused"
+    texts = boot.link.statustexts(m0)
+    boot.link.wait("STATUSTEXT", 1.0, since=m0)
+    texts = boot.link.statustexts(m0)
+    assert texts, "no STATUSTEXT explains the refusal"
+    if boot.ardupilot:
+        assert any(t.startswith(("PreArm:", "Arm:")) for t in texts), texts
