@@ -126,6 +126,11 @@ class Target:
                                      alt)
         return self.link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, height_m)
 
+    def mark_ground(self) -> None:
+        """Heights are measured from the z the vehicle has now, on the ground (the real EKF's z drifts
+        by metres in the first minutes)."""
+        self.notes["ground_z"] = float(self.local().z)
+
     def height(self, timeout: float = 3.0) -> float:
         """Height above the ground it started on [m]: -z of LOCAL_POSITION_NED minus the z it had there."""
         z0 = self.notes.get("ground_z", 0.0)

@@ -72,8 +72,8 @@ def test_autopilot_version(boot):
                                  "GPS_RAW_INT", "VFR_HUD"])
 def test_default_streams(boot, msg):
     """What both autopilots send unasked on a client link (a client need not configure these)."""
-    m = boot.link.wait(msg, 5.0, cond=boot.link.from_vehicle)
-    assert m is not None, f"{boot.name}: no {msg} within 5 s without asking"
+    m = boot.link.wait(msg, 30.0 if boot.real else 5.0, cond=boot.link.from_vehicle)  # real: boot
+    assert m is not None, f"{boot.name}: no {msg} without asking"
 
 
 @pytest.mark.parametrize("msg", ["ATTITUDE_QUATERNION", "ODOMETRY", "HIGHRES_IMU", "EXTENDED_SYS_STATE"])
@@ -81,4 +81,4 @@ def test_px4_onboard_streams(boot, msg):
     """PX4's onboard link (14540) streams these unasked; ArduCopter only on request (checked in test_02)."""
     if not boot.px4:
         pytest.skip("PX4 onboard-link default streams")
-    assert boot.link.wait(msg, 5.0, cond=boot.link.from_vehicle) is not None
+    assert boot.link.wait(msg, 30.0 if boot.real else 5.0, cond=boot.link.from_vehicle) is not None

@@ -11,7 +11,8 @@ from pymavlink.dialects.v20 import common as mav
 from _link import _pid
 
 # name -> (type, stock value) as both the real autopilot and the mock must report them
-PX4_PARAMS = {"COM_OF_LOSS_T": (mav.MAV_PARAM_TYPE_REAL32, 1.0), "COM_OBL_RC_ACT": (mav.MAV_PARAM_TYPE_INT32, 0),
+# (COM_OF_LOSS_T: the firmware default is 1.0 s; PX4 SITL v1.15 as started by its rcS reports 0.5 s)
+PX4_PARAMS = {"COM_OF_LOSS_T": (mav.MAV_PARAM_TYPE_REAL32, 0.5), "COM_OBL_RC_ACT": (mav.MAV_PARAM_TYPE_INT32, 0),
               "MAV_TYPE": (mav.MAV_PARAM_TYPE_INT32, 2), "MPC_Z_VEL_MAX_DN": (mav.MAV_PARAM_TYPE_REAL32, 1.5),
               "MAV_FWDEXTSP": (mav.MAV_PARAM_TYPE_INT32, 1)}
 ARDU_PARAMS = {"GUID_TIMEOUT": (mav.MAV_PARAM_TYPE_REAL32, 3.0), "GUID_OPTIONS": (None, 0),
@@ -79,7 +80,9 @@ def test_request_list(boot):
     m0 = boot.link.mark()
     boot.link.send(mav.MAVLink_param_request_list_message(boot.link.target_system, boot.link.target_component))
     time.sleep(3.0)
-    pvs = boot.link.messages("PARAM_VALUE", m0, cond=boot.link.from_vehicle)
+    # (PX4 also sends its _HASH_CHECK pseudo-parameter, index -1 / 65535: not a parameter)
+    pvs = boot.link.messages("PARAM_VALUE", m0, cond=lambda m: boot.link.from_vehicle(m)
+                             and _pid(m) != "_HASH_CHECK")
     assert len(pvs) >= min(100, pvs[0].param_count if pvs else 1), f"{len(pvs)} PARAM_VALUE in 3 s"
     counts = {p.param_count for p in pvs}
     assert len(counts) == 1

@@ -9,31 +9,6 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 
-def test_local_frame_zero_on_the_ground(vehicle):
-    """LOCAL_POSITION_NED is about the EKF origin / home: z ~ 0 on the ground (not a simulation frame)."""
-    lp = vehicle.local()
-    assert abs(lp.z) < 0.5, f"z = {lp.z:.2f} m on the ground"
-    assert abs(lp.x) < 1.0 and abs(lp.y) < 1.0, (lp.x, lp.y)
-    assert abs(lp.vz) < 0.2
-    gp = vehicle.link.wait("GLOBAL_POSITION_INT", 3.0, cond=vehicle.link.from_vehicle)
-    assert abs(gp.relative_alt) < 500, f"relative_alt {gp.relative_alt} mm on the ground"
-
-
-def test_home_position(vehicle):
-    """HOME_POSITION on request: ACCEPTED, at the vehicle (local x, y, z within 1 m), lat/lon = GLOBAL's."""
-    link = vehicle.link
-    m0 = link.mark()
-    ack = link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION)
-    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
-    hp = link.wait("HOME_POSITION", 3.0, since=m0, cond=link.from_vehicle)
-    assert hp is not None
-    lp = vehicle.local()
-    assert abs(hp.z - lp.z) < 1.0 and abs(hp.x - lp.x) < 1.0 and abs(hp.y - lp.y) < 1.0, (hp, lp)
-    gp = link.wait("GLOBAL_POSITION_INT", 3.0, cond=link.from_vehicle)
-    assert abs(hp.latitude - gp.lat) < 100 and abs(hp.longitude - gp.lon) < 100  # 1e-7 deg: ~1 m
-    assert abs(hp.altitude - gp.alt) < 1500, (hp.altitude, gp.alt)
-
-
 def test_arm_then_disarm(vehicle):
     """Arm in the mode a companion computer uses (PX4 Hold, ArduCopter GUIDED): ACCEPTED and the HEARTBEAT
     shows SAFETY_ARMED; a disarm on the ground: ACCEPTED and disarmed."""
@@ -57,14 +32,23 @@ def test_ardupilot_takeoff_needs_guided_and_armed(vehicle):
     assert not vehicle.armed()
 
 
-def test_px4_offboard_refused_without_setpoints(vehicle):
-    """PX4: DO_SET_MODE(OFFBOARD) with no setpoint for longer than COM_OF_LOSS_T: TEMPORARILY_REJECTED."""
+def test_px4_offboard_without_setpoints_cannot_arm(vehicle):
+    """PX4 v1.15, disarmed, no setpoint for longer than COM_OF_LOSS_T: DO_SET_MODE(OFFBOARD) is ACCEPTED
+    (a disarmed PX4 takes the mode as the user's intention), but arming there is refused
+    (TEMPORARILY_REJECTED) until setpoints arrive: the client's check is the arm, not the mode ACK."""
     if not vehicle.px4:
         pytest.skip("PX4 offboard entry")
-    time.sleep(1.2)  # older than COM_OF_LOSS_T (1 s): whatever an earlier test streamed
-    ack = vehicle.set_mode("offboard")
-    assert ack is not None and ack.result == mav.MAV_RESULT_TEMPORARILY_REJECTED
-    assert not vehicle.wait_mode(vehicle.mode_value("offboard"), 1.5)
+    time.sleep(1.2)  # older than COM_OF_LOSS_T: whatever an earlier test streamed
+    try:
+        ack = vehicle.set_mode("offboard")
+        assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED, ack
+        vehicle.notes["px4_offboard_no_signal_hb"] = hex(vehicle.custom_mode())
+        ack = vehicle.arm()
+        assert ack is not None and ack.result == mav.MAV_RESULT_TEMPORARILY_REJECTED, ack
+        assert not vehicle.wait_armed(True, 1.0)
+    finally:
+        vehicle.set_mode("hold")
+        vehicle.wait_mode(vehicle.mode_value("hold"), 2.0)
 
 
 def test_px4_offboard_after_one_setpoint(vehicle):

@@ -31,6 +31,7 @@ def test_takeoff_and_land_commands(vehicle):
     param7 m in GUIDED) and holds; NAV_LAND / LAND lands and the autopilot disarms by itself."""
     t = vehicle
     _streams(t)
+    t.mark_ground()
     if t.ardupilot:
         assert t.set_mode("offboard").result == mav.MAV_RESULT_ACCEPTED
         assert t.wait_mode(4, 3.0)
@@ -89,7 +90,8 @@ def test_setpoint_types_and_limits(vehicle):
     link = t.link
     _streams(t)
     results: list = []
-    z0 = t.notes.get("ground_z", 0.0)
+    t.mark_ground()
+    z0 = t.notes["ground_z"]
     try:
         hold = _ensure_airborne(t, results, 4.0)
         link.stream(lambda: link.local_sp(link.POS_MASK, pos=hold), 20.0)
