@@ -300,3 +300,14 @@ class Link:
 def _pid(m) -> str:
     p = m.param_id
     return (p.decode(errors="replace") if isinstance(p, (bytes, bytearray)) else str(p)).rstrip("\x00")
+
+
+def connect(url: str, timeout: float = 20.0) -> Link:
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return Link(url)
+        except OSError:  # ArduCopter's TCP port opens a moment after the process starts
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)

@@ -42,6 +42,18 @@ class Target:
     def since_start(self) -> float:
         return time.monotonic() - self.started_at
 
+    # the streams a client asks for (ArduCopter sends none unasked; PX4's defaults differ per link)
+    CLIENT_STREAMS = {"SYS_STATUS": 2, "GLOBAL_POSITION_INT": 5, "LOCAL_POSITION_NED": 30, "ATTITUDE": 50,
+                      "EXTENDED_SYS_STATE": 5, "GPS_RAW_INT": 2, "HOME_POSITION": 0.5}
+
+    def request_streams(self) -> None:
+        if self.notes.get("streams_requested"):
+            return
+        for name, hz in self.CLIENT_STREAMS.items():
+            self.link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mav, f"MAVLINK_MSG_ID_{name}"), 1e6 / hz,
+                              timeout=1.5)
+        self.notes["streams_requested"] = True
+
     # ---- state --------------------------------------------------------------------------------------
     def hb(self, timeout: float = 3.0):
         hb = self.link.heartbeat(timeout)
@@ -72,21 +84,20 @@ class Target:
         return None if m is None else m.landed_state
 
     def ready(self) -> bool:
-        """Could arm now in the mode a companion computer uses (SYS_STATUS PREARM_CHECK health; for
-        ArduCopter also the EKF using GPS, which GUIDED needs and the STABILIZE pre-arm bit does not show)."""
-        s = self.link.wait("SYS_STATUS", 3.0, cond=self.link.from_vehicle)
-        if s is None or not (s.onboard_control_sensors_health & PREARM_BIT):
-            return False
+        """Could arm now in the mode a companion computer uses: PX4's SYS_STATUS PREARM_CHECK health bit;
+        ArduCopter's "EKF3 IMU0 is using GPS" (GUIDED needs the position; its pre-arm bit follows the
+        current mode's checks, not GUIDED's)."""
         if self.ardupilot:
             return any("using GPS" in t for t in self.link.statustexts())
-        return True
+        s = self.link.wait("SYS_STATUS", 3.0, cond=self.link.from_vehicle)
+        return s is not None and bool(s.onboard_control_sensors_health & PREARM_BIT)
 
     def wait_ready(self) -> None:
         """Block until the vehicle can arm (the boot wait: spent once per target, by the first test that
         needs it)."""
         if self.notes.get("ready_at") is not None:
             return
-        deadline = self.started_at + READY_TIMEOUT_S[self.kind]
+        deadline = max(self.started_at + READY_TIMEOUT_S[self.kind], time.monotonic() + 3.0)
         while time.monotonic() < deadline:
             if self.ready():
                 self.notes["ready_at"] = self.since_start()

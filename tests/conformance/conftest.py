@@ -29,7 +29,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _link import Link  # noqa: E402
+from _link import connect as _connect  # noqa: E402
 from _target import Target  # noqa: E402
 
 ALL_TARGETS = ("mock-px4", "mock-ardupilot", "real-px4", "real-arducopter")
@@ -49,17 +49,6 @@ def _chosen() -> list[str]:
 def _params():
     return [pytest.param(n, id=n, marks=[pytest.mark.real_sitl] if n.startswith("real-") else [])
             for n in _chosen()]
-
-
-def _connect(url: str, timeout: float = 20.0) -> Link:
-    deadline = time.monotonic() + timeout
-    while True:
-        try:
-            return Link(url)
-        except OSError:  # ArduCopter's TCP port opens a moment after the process starts
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.5)
 
 
 def _mock_target(name: str, personality: str):
@@ -96,6 +85,7 @@ def target(request):
 @pytest.fixture
 def vehicle(target):
     """The target, ready to arm, left disarmed on the ground after the test whatever happened."""
+    target.request_streams()
     target.wait_ready()
     target.make_safe()
     yield target
@@ -104,6 +94,8 @@ def vehicle(target):
 
 @pytest.fixture
 def boot(target):
-    """The target as it is, possibly still booting (no ready wait); left disarmed after the test."""
+    """The target as it is, possibly still booting (no ready wait), with the client's streams requested;
+    left disarmed after the test."""
+    target.request_streams()
     yield target
     target.make_safe()

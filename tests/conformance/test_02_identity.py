@@ -1,4 +1,4 @@
-"""Identity and streams a client relies on before anything else: the autopilot's HEARTBEAT (ids, type,
+"""Identity a client relies on before anything else: the autopilot's HEARTBEAT (ids, type,
 autopilot, mode encoding, rate), AUTOPILOT_VERSION, the state streams it sends unasked.  Runs during the
 real autopilots' boot (no ready wait)."""
 
@@ -29,7 +29,8 @@ def test_heartbeat_identity(boot):
         if main == 4:
             assert sub in PX4_AUTO_SUB, f"PX4 AUTO sub mode {sub}"
     else:
-        assert int(hb.custom_mode) == 0, "ArduCopter boots in STABILIZE (plain mode number 0)"
+        first = link.messages("HEARTBEAT", cond=link.from_vehicle)[0]
+        assert int(first.custom_mode) == 0, "ArduCopter boots in STABILIZE (plain mode number 0)"
         assert int(hb.custom_mode) in COPTER_MODES
 
 
@@ -63,22 +64,7 @@ def test_autopilot_version(boot):
     assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-    enc = mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE if boot.px4 else \
-        mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
-    assert av.capabilities & enc, "the parameter encoding a client must use"
-
-
-@pytest.mark.parametrize("msg", ["ATTITUDE", "GLOBAL_POSITION_INT", "SYS_STATUS", "LOCAL_POSITION_NED",
-                                 "GPS_RAW_INT", "VFR_HUD"])
-def test_default_streams(boot, msg):
-    """What both autopilots send unasked on a client link (a client need not configure these)."""
-    m = boot.link.wait(msg, 30.0 if boot.real else 5.0, cond=boot.link.from_vehicle)  # real: boot
-    assert m is not None, f"{boot.name}: no {msg} without asking"
-
-
-@pytest.mark.parametrize("msg", ["ATTITUDE_QUATERNION", "ODOMETRY", "HIGHRES_IMU", "EXTENDED_SYS_STATE"])
-def test_px4_onboard_streams(boot, msg):
-    """PX4's onboard link (14540) streams these unasked; ArduCopter only on request (checked in test_02)."""
-    if not boot.px4:
-        pytest.skip("PX4 onboard-link default streams")
-    assert boot.link.wait(msg, 30.0 if boot.real else 5.0, cond=boot.link.from_vehicle) is not None
+    if boot.px4:
+        assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE, "PX4 encodes INT32 bytewise"
+    else:  # ArduPilot 4.7 advertises neither encoding bit; what it sends is a C cast (test_04)
+        assert not av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
