@@ -59,9 +59,17 @@ def test_local_position_rate(boot):
 
 
 def test_odometry_on_request(boot):
-    """ODOMETRY asked at 30 Hz (ArduCopter sends it only on request) arrives at >= 20 Hz."""
+    """PX4: ODOMETRY asked at 30 Hz arrives at >= 20 Hz.  ArduCopter (this build, no visual odometry) has no
+    ODOMETRY stream: SET_MESSAGE_INTERVAL is DENIED and nothing comes."""
     ack = _interval(boot, mav.MAVLINK_MSG_ID_ODOMETRY, 1e6 / 30)
-    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    assert ack is not None
+    if boot.ardupilot:
+        assert ack.result == mav.MAV_RESULT_DENIED, ack.result
+        m0 = boot.link.mark()
+        boot.link.wait("ODOMETRY", 1.5, since=m0, cond=boot.link.from_vehicle)
+        assert not boot.link.messages("ODOMETRY", m0, cond=boot.link.from_vehicle)
+        return
+    assert ack.result == mav.MAV_RESULT_ACCEPTED
     time.sleep(0.3)
     r = boot.link.rate("ODOMETRY", 2.5)
     assert 20 <= r <= 1.35 * 30, f"measured {r:.1f} Hz"

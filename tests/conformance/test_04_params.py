@@ -30,7 +30,8 @@ def test_read_by_name(boot):
         if ptype is not None:
             assert pv.param_type == ptype, f"{name}: type {pv.param_type}, expected {ptype}"
         assert boot.link.param_value(pv) == pytest.approx(value, abs=1e-6), f"{name}: {boot.link.param_value(pv)}"
-        assert pv.param_count >= 10 and 0 <= pv.param_index < pv.param_count
+        # (a read by name: PX4 gives the index, ArduCopter 65535 - the index is not a client's key)
+        assert pv.param_count >= 10 and (0 <= pv.param_index < pv.param_count or pv.param_index == 65535)
 
 
 def test_px4_int32_is_bytewise(boot):

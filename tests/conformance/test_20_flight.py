@@ -61,9 +61,9 @@ def _ensure_airborne(t, results, height):
     z0 = t.notes.get("ground_z", 0.0)
     lp = t.local()
     hold = (lp.x, lp.y, z0 - height)
-    link.stream(lambda: link.local_sp(link.POS_MASK, pos=hold), 20.0)
-    time.sleep(0.2)
     if t.px4:
+        link.stream(lambda: link.local_sp(link.POS_MASK, pos=hold), 20.0)
+        time.sleep(0.2)
         ack = t.set_mode("offboard")
         _phase(results, "offboard entry 0.2 s into a position stream", ack and ack.result == 0,
                None if ack is None else ack.result)
@@ -201,6 +201,8 @@ def test_setpoint_types_and_limits(vehicle):
     finally:
         t.link.stop_stream()
         t.notes["flight"] = results
+    for n, ok, d in results:  # shown with pytest -rP: the figures of this flight
+        print(f"{t.name}: {'ok  ' if ok else 'FAIL'} {n}: {d}")
     bad = [f"{n}: {d}" for n, ok, d in results if not ok]
     assert not bad, f"{t.name}: " + "; ".join(bad) + f"  (all: {results})"
 
