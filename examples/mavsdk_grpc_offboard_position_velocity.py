@@ -30,7 +30,7 @@ async def run(url: str) -> int:
 
     print("-- waiting for global position estimate and home")
     async for health in drone.telemetry.health():
-        if health.is_global_position_ok and health.is_home_position_ok and health.is_local_position_ok:
+        if health.is_global_position_ok and health.is_home_position_ok and health.is_armable:
             break
 
     print("-- arming")

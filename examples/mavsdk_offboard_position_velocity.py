@@ -5,8 +5,8 @@ PX4 SITL and against ``sitl-mock``.
 
     python examples/mavsdk_offboard_position_velocity.py [udpin://0.0.0.0:14540]
 
-The flow is MAVSDK's usual one: connect, wait until the vehicle is healthy enough to arm (global and local
-position ok), arm, set ONE setpoint, ``offboard.start()``, fly, ``offboard.stop()``, land, wait for disarm.
+The flow is MAVSDK's usual one: connect, wait until the vehicle is healthy enough to arm (global position,
+home, armable), arm, set ONE setpoint, ``offboard.start()``, fly, ``offboard.stop()``, land, wait for disarm.
 Exit status 0 when it landed and disarmed.
 """
 
@@ -32,7 +32,7 @@ async def run(url: str) -> int:
 
         print("-- waiting for global position estimate and home")
         async for health in telemetry.subscribe_health():
-            if health.is_global_position_ok and health.is_home_position_ok and health.is_local_position_ok:
+            if health.is_global_position_ok and health.is_home_position_ok and health.is_armable:
                 break
 
         print("-- arming")

@@ -7,27 +7,29 @@ from __future__ import annotations
 import pytest
 
 
-@pytest.mark.parametrize("msg", ["ATTITUDE", "GLOBAL_POSITION_INT", "SYS_STATUS", "LOCAL_POSITION_NED",
-                                 "GPS_RAW_INT", "VFR_HUD"])
+# sent unasked on a fresh client link: PX4's onboard link (14540) / ArduCopter SITL's SERIAL0 (TCP 5760)
+UNASKED = {"px4": ["GLOBAL_POSITION_INT", "SYS_STATUS", "LOCAL_POSITION_NED", "GPS_RAW_INT", "VFR_HUD",
+                   "ATTITUDE_QUATERNION", "ODOMETRY", "HIGHRES_IMU", "EXTENDED_SYS_STATE"],
+           "ardupilot": []}
+ALL = sorted(set(UNASKED["px4"]) | {"ATTITUDE"})
+
+
+@pytest.mark.parametrize("msg", ALL)
 def test_default_streams(target, msg):
-    """PX4 sends these unasked on its offboard link; ArduCopter SITL's SERIAL0 (TCP 5760) sends none of
-    them until asked (SRx stream rates 0): a client must ask (SET_MESSAGE_INTERVAL, test_03)."""
+    """What arrives before the client asks for anything.  PX4 v1.15's onboard link streams the state
+    (ATTITUDE_QUATERNION, not ATTITUDE); ArduCopter SITL's SERIAL0 sends none of these until asked (its SRx
+    rates are 0): a client must ask (SET_MESSAGE_INTERVAL, test_03)."""
     if target.notes.get("streams_requested"):
         pytest.skip("streams were already requested on this link")
-    if target.ardupilot:
-        m0 = target.link.mark()
-        target.link.wait(msg, 3.0, since=m0, cond=target.link.from_vehicle)
-        assert not target.link.messages(msg, m0, cond=target.link.from_vehicle), f"{msg} sent unasked"
-        return
-    m = target.link.wait(msg, 30.0 if target.real else 5.0, cond=target.link.from_vehicle)  # real: boot
-    assert m is not None, f"{target.name}: no {msg} without asking"
-
-
-@pytest.mark.parametrize("msg", ["ATTITUDE_QUATERNION", "ODOMETRY", "HIGHRES_IMU", "EXTENDED_SYS_STATE"])
-def test_px4_onboard_streams(target, msg):
-    """PX4's onboard link (14540) streams these unasked."""
-    if not target.px4:
-        pytest.skip("PX4 onboard-link default streams")
-    if target.notes.get("streams_requested"):
-        pytest.skip("streams were already requested on this link")
-    assert target.link.wait(msg, 30.0 if target.real else 5.0, cond=target.link.from_vehicle) is not None
+    link = target.link
+    if msg in UNASKED[target.personality]:
+        # real PX4 starts its onboard streams some seconds after its first HEARTBEAT
+        assert link.wait(msg, 30.0 if target.real else 5.0, since=0, cond=link.from_vehicle) is not None, \
+            f"{target.name}: no {msg} without asking"
+    else:
+        m0 = link.mark()
+        if target.px4:  # wait until PX4 streams at all, then look for msg
+            link.wait("GLOBAL_POSITION_INT", 30.0 if target.real else 5.0, since=0, cond=link.from_vehicle)
+            m0 = link.mark()
+        link.wait(msg, 3.0, since=m0, cond=link.from_vehicle)
+        assert not link.messages(msg, m0, cond=link.from_vehicle), f"{msg} sent unasked"

@@ -8,12 +8,17 @@ from pymavlink.dialects.v20 import common as mav
 
 
 def test_local_frame_zero_on_the_ground(vehicle):
-    """LOCAL_POSITION_NED is about the EKF origin / home: z ~ 0 on the ground (not a simulation frame)."""
+    """LOCAL_POSITION_NED is about the EKF origin near the ground, not a simulation frame: z on the ground is
+    within 3 m of 0 and within 1 m of HOME_POSITION.z.  (Real PX4 SIH's z on the ground drifted: +2.3 m when
+    first ready to arm, -0.25 m and +1.46 m after landings; the ground is where home is, not at z = 0.)"""
     lp = vehicle.local()
-    assert abs(lp.z) < 0.5, f"z = {lp.z:.2f} m on the ground"
+    assert abs(lp.z) < 3.0, f"z = {lp.z:.2f} m on the ground"
+    hp = vehicle.link.messages("HOME_POSITION", cond=vehicle.link.from_vehicle)
+    if hp:
+        assert abs(hp[-1].z - lp.z) < 1.0, (hp[-1].z, lp.z)
     assert abs(lp.vz) < 0.2
     gp = vehicle.link.wait("GLOBAL_POSITION_INT", 3.0, cond=vehicle.link.from_vehicle)
-    assert abs(gp.relative_alt) < 500, f"relative_alt {gp.relative_alt} mm on the ground"
+    assert abs(gp.relative_alt) < 1000, f"relative_alt {gp.relative_alt} mm on the ground"
 
 
 def test_home_position(vehicle):

@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[2]
 EX4 = ROOT / "examples" / "mavsdk_offboard_position_velocity.py"
 EX2 = ROOT / "examples" / "mavsdk_grpc_offboard_position_velocity.py"
 MAVSDK2 = "mavsdk==2.8.4"
-RUN_TIMEOUT_S = 150.0
+RUN_TIMEOUT_S = 90.0
 
 
 def _free_udp_port() -> int:
@@ -66,9 +66,19 @@ def _mavsdk2_python() -> str:
     return str(py)
 
 
+def _kill_group(proc) -> None:
+    """Stop the example and whatever it started (the 2.x wheel's mavsdk_server), by its process group."""
+    import signal
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
+
+
 def _run_example(python: str, example: Path, url: str, sample=None) -> tuple[subprocess.CompletedProcess, list]:
-    proc = subprocess.Popen([python, str(example), url], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, start_new_session=True)
+    proc = subprocess.Popen([python, "-u", str(example), url], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)  # own group: mavsdk_server dies with it
     samples = []
     deadline = time.monotonic() + RUN_TIMEOUT_S
     try:
@@ -76,13 +86,10 @@ def _run_example(python: str, example: Path, url: str, sample=None) -> tuple[sub
             if sample is not None:
                 samples.append(sample())
             time.sleep(0.25)
-        if proc.poll() is None:
-            proc.kill()
+        _kill_group(proc)
         out, _ = proc.communicate(timeout=10)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        _kill_group(proc)
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, ""), samples
 
 
