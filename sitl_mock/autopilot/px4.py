@@ -26,7 +26,7 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from offboard.link.frames import from_mavlink_quat
+from sitl_mock.frames import quat_from_wire as from_mavlink_quat
 from sitl_mock.autopilot._common import (
     ACCEPTED, AUTOPILOT_VERSION, ATTITUDE, ATTITUDE_QUATERNION, ATTITUDE_TARGET, BATTERY_STATUS, CRITICAL, DENIED,
     EXTENDED_SYS_STATE, GLOBAL_POSITION_INT, GPS_RAW_INT, HEARTBEAT, HIGHRES_IMU, HOME_POSITION, INFO,
@@ -96,7 +96,8 @@ NORMAL_STREAMS = {
 _NAV_PARAMS = ("MPC_THR_HOVER", "MPC_THR_MIN", "MPC_TILTMAX_AIR", "MPC_XY_CRUISE", "MPC_XY_P", "MPC_XY_VEL_D_ACC",
                "MPC_XY_VEL_I_ACC", "MPC_XY_VEL_P_ACC", "MPC_Z_P", "MPC_Z_VEL_I_ACC", "MPC_Z_VEL_MAX_DN",
                "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_P_ACC", "MC_ROLL_P", "MC_PITCH_P", "MC_YAW_P", "MC_ROLLRATE_MAX",
-               "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")
+               "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX", "MPC_XY_VEL_MAX", "MPC_ACC_HOR", "MPC_ACC_UP_MAX",
+               "MPC_ACC_DOWN_MAX")
 
 
 class PX4Autopilot(CoreAutopilot):
@@ -111,10 +112,10 @@ class PX4Autopilot(CoreAutopilot):
 
     def __init__(self, vehicle, *, sysid: int = 1, compid: int = 1, params: dict | None = None,
                  manual_control: bool = True, profile: str = "onboard", nav_rate_hz: float = 250.0,
-                 home=PX4_HOME, version=(1, 15, 0)):
+                 home=PX4_HOME, version=(1, 15, 0), estimator=None):
         if profile not in ("onboard", "normal"):
             raise ValueError(f"profile must be 'onboard' or 'normal', got {profile!r}")
-        self._core_init(vehicle, sysid, compid, home)
+        self._core_init(vehicle, sysid, compid, home, estimator)
         self.profile = profile
         self.manual_control_connected = bool(manual_control)
         self.capabilities = (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -168,7 +169,10 @@ class PX4Autopilot(CoreAutopilot):
         return NavConfig(hover_throttle=p["MPC_THR_HOVER"], gains=gains, rate_hz=self._nav_rate_hz,
                          thr_min=p["MPC_THR_MIN"], thr_max=1.0, tilt_max_rad=math.radians(p["MPC_TILTMAX_AIR"]),
                          rate_max_rad_s=self._rate_max(), xy_speed=p["MPC_XY_CRUISE"],
-                         up_speed=p["MPC_Z_VEL_MAX_UP"], down_speed=p["MPC_Z_VEL_MAX_DN"])
+                         up_speed=p["MPC_Z_VEL_MAX_UP"], down_speed=p["MPC_Z_VEL_MAX_DN"],
+                         xy_vel_max=p["MPC_XY_VEL_MAX"], up_vel_max=p["MPC_Z_VEL_MAX_UP"],
+                         down_vel_max=p["MPC_Z_VEL_MAX_DN"], xy_accel=p["MPC_ACC_HOR"],
+                         z_accel=min(p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"]))
 
     def _rate_max(self):
         p = self.params
@@ -281,8 +285,9 @@ class PX4Autopilot(CoreAutopilot):
         return self._ob_last is not None and now - self._ob_last < float(self.params["COM_OF_LOSS_T"])
 
     def offboard_signal_established(self, now: float) -> bool:
-        """Fresh (younger than COM_OF_LOSS_T) and received continuously at > 2 Hz for more than 1 s."""
-        return self.offboard_signal_present(now) and now - self._ob_start >= 1.0
+        """What PX4 v1.15's offboard check asks for a switch to Offboard (offboardCheck.cpp): a setpoint younger
+        than COM_OF_LOSS_T -- one is enough, no 1 s stream (measured on the real SIH, protocol.md section 5)."""
+        return self.offboard_signal_present(now)
 
     # =============================================================================================
     # messages
@@ -376,10 +381,13 @@ class PX4Autopilot(CoreAutopilot):
         pos_used = [not (mask & b) for b in (1, 2, 4)]
         vel_used = [not (mask & b) for b in (8, 16, 32)]
         acc_used = any(not (mask & b) for b in (64, 128, 256))
-        if not (any(pos_used) or any(vel_used)):
-            why = "acceleration-only setpoints not emulated" if acc_used else "no position or velocity"
-            return Outcome(rejected=f"SET_POSITION_TARGET_LOCAL_NED: {why}")
-        used = [x for x, u in zip(pos, pos_used) if u] + [x for x, u in zip(vel, vel_used) if u]
+        acc = [float(msg.afx), float(msg.afy), float(msg.afz)]
+        if not (any(pos_used) or any(vel_used) or acc_used):
+            return Outcome(rejected="SET_POSITION_TARGET_LOCAL_NED: no position, velocity or acceleration")
+        if acc_used and mask & 512:
+            return Outcome(rejected="SET_POSITION_TARGET_LOCAL_NED: force setpoints (bit 512) not supported")
+        used = [x for x, u in zip(pos, pos_used) if u] + [x for x, u in zip(vel, vel_used) if u] + \
+            ([x for x in acc] if acc_used and not (any(pos_used) or any(vel_used)) else [])
         yaw = None if mask & 1024 else float(msg.yaw)
         yaw_rate = None if mask & 2048 else float(msg.yaw_rate)
         extra = [v for v in (yaw, yaw_rate) if v is not None]
@@ -389,6 +397,8 @@ class PX4Autopilot(CoreAutopilot):
         if any(pos_used):
             p = np.array([x if u else float(s.p[i]) for i, (x, u) in enumerate(zip(pos, pos_used))])
             sp = {"kind": "position", "p": p, "yaw": yaw, "yaw_rate": yaw_rate, "mask": mask}
+        elif not any(vel_used):  # acceleration only (PX4 control_mode: acceleration, mc_pos_control feed-forward)
+            sp = {"kind": "acceleration", "a": np.array(acc), "yaw": yaw, "yaw_rate": yaw_rate, "mask": mask}
         else:
             v = np.array([x if u else 0.0 for x, u in zip(vel, vel_used)])
             sp = {"kind": "velocity", "v": v, "yaw": yaw, "yaw_rate": yaw_rate, "mask": mask}
@@ -463,6 +473,10 @@ class PX4Autopilot(CoreAutopilot):
             return "Arming denied: no offboard signal"
         if not self.vehicle.on_ground:
             return "Arming denied: vehicle not landed"
+        if now is not None and not self.position_valid(now):
+            # COM_ARM_WO_GPS 0: no arming before the GPS fusion (the real SIH ACKs TEMPORARILY_REJECTED and sent
+            # no STATUSTEXT on the offboard link; the text is the mock's)
+            return "Arming denied: no valid position estimate yet (GPS not fused)"
         if tilt_deg(self._estimate().q) > 45.0:
             return "Arming denied: vehicle not level"
         return None
@@ -747,6 +761,16 @@ class PX4Autopilot(CoreAutopilot):
         if kind == "attitude":
             rates = attitude_rates(s.q, sp["q"], self._att_gains(), self._rate_max())
             self._command(rates, sp["thrust"], sp["q"], sp["mask"])
+            self._ob_new = False
+            return
+        if kind == "acceleration":
+            if sp["yaw"] is not None:
+                self._level_yaw = float(sp["yaw"])
+            elif sp["yaw_rate"] is not None:
+                self._level_yaw = math.remainder(self._level_yaw + float(sp["yaw_rate"]) * self.nav.dt, 2 * math.pi)
+            rates, thrust, q_sp = self.nav.ctl.acceleration(s, sp["a"], self._level_yaw,
+                                                            float(sp["yaw_rate"] or 0.0))
+            self._command(rates, thrust, q_sp, 128)
             self._ob_new = False
             return
         if self._ob_new:
