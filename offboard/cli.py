@@ -3,7 +3,8 @@
     offboard sim --config configs/paper_realistic.yaml [--controller asmc|smc|pid|backstepping|geometric]
                  [--disturbance none|paper] [--mission FILE] [--duration S] [--json] [--csv FILE]
     offboard fly [--connect URL] [--personality px4|ardupilot] [--config SCENARIO] [--mission FILE]
-                 [--controller NAME] [--rate HZ] [--lockstep] [--json] ...
+                 [--controller NAME] [--rate HZ] [--lockstep] [--mass-kg M] [--json] ...
+    offboard setup (--connect URL | --params FILE --autopilot px4|ardupilot) --out FILE.yaml [--mass-kg M]
 """
 
 from __future__ import annotations
@@ -103,6 +104,7 @@ def cmd_fly(args) -> int:
         mission = FlyOptions.mission
     opts = FlyOptions(
         config=args.config or FlyOptions.config,
+        from_vehicle=args.connect is not None and args.config is None, mass_kg=args.mass_kg,
         mission=mission,
         controller=args.controller, rate_hz=args.rate, lockstep=args.lockstep, connect=args.connect, backend=args.backend,
         personality=args.personality, duration_s=args.duration, end=args.end, on_fault=args.on_fault,
@@ -124,6 +126,48 @@ def cmd_fly(args) -> int:
         if args.report is not None:
             print(f"  report                             {res.metrics['report']}")
     return 0 if res.ok else (130 if res.metrics["fly"]["outcome"] == "aborted" else 1)
+
+
+def cmd_setup(args) -> int:
+    """offboard setup: the scenario from what the autopilot says about itself (offboard/setup, docs/setup.md)."""
+    from offboard.setup import design, summary_lines, write_design
+
+    if (args.connect is None) == (args.params is None):
+        raise ConfigError("offboard setup: give exactly one of --connect URL or --params FILE")
+    if args.params is not None:
+        from offboard.setup.files import read_param_file
+
+        if args.autopilot is None:
+            raise ConfigError("offboard setup --params: say whose parameters they are with --autopilot px4|ardupilot")
+        autopilot, params, source = args.autopilot, read_param_file(args.params), args.params
+    else:
+        import asyncio
+
+        autopilot, params = asyncio.run(_read_vehicle(args.connect, args.timeout))
+        source = args.connect
+    try:
+        d = design(autopilot, params, mass_kg=args.mass_kg, name=args.name)
+    except ValueError as exc:
+        raise ConfigError(f"offboard setup: {exc}") from None
+    path = write_design(d, args.out, source=source)
+    for line in summary_lines(d):
+        print(f"  {line}")
+    print(f"  scenario written to {path}: offboard fly --connect URL --config {path}")
+    return 0
+
+
+async def _read_vehicle(url: str, timeout_s: float):
+    from offboard.link.vehicle import MavlinkVehicle
+    from offboard.setup.read import SetupError, params_from_vehicle
+
+    vehicle = MavlinkVehicle(url)
+    await vehicle.open()
+    try:
+        return await params_from_vehicle(vehicle, timeout_s=timeout_s)
+    except SetupError as exc:
+        raise ConfigError(f"offboard setup: {exc}") from None
+    finally:
+        await vehicle.close()
 
 
 def _positive(s: str) -> float:
@@ -189,6 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "the state predicted MS ahead (the link's round trip: state down + setpoint up)")
     fp.add_argument("--rt-priority", type=int, default=0, metavar="N", help="run the control loop SCHED_FIFO at "
                     "priority N (Linux; needs CAP_SYS_NICE)")
+    fp.add_argument("--mass-kg", type=_positive, help="with --connect and no --config (set up from the vehicle): "
+                    "the vehicle's mass guess [kg]; without it 1 kg is assumed with wide bounds (the ASMC adapts it)")
     fp.add_argument("--seed", type=int, default=0, help="the bundled mock's seed")
     fp.add_argument("--run-dir", help="run folder (default runs/<timestamp>)")
     fp.add_argument("--no-plots", action="store_true")
@@ -197,6 +243,21 @@ def build_parser() -> argparse.ArgumentParser:
     fp.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     fp.add_argument("-q", "--quiet", action="store_true", help="no live progress")
     fp.set_defaults(func=cmd_fly)
+
+    up = sub.add_parser("setup", help="write a scenario set up from the vehicle's own parameters",
+                        description="Read what the autopilot says about itself (hover throttle, limits, rate-loop "
+                                    "gains), derive the controller by the rules of docs/setup.md and write a "
+                                    "commented scenario YAML for `offboard fly --config`.")
+    up.add_argument("--connect", metavar="URL", help="the vehicle (as for `offboard fly`)")
+    up.add_argument("--params", metavar="FILE", help="instead of a link: a parameter file (QGroundControl "
+                    ".params, ArduPilot .parm / NAME,VALUE lines, or JSON {name: value})")
+    up.add_argument("--autopilot", choices=("px4", "ardupilot"), help="whose parameters --params holds")
+    up.add_argument("--out", required=True, metavar="FILE.yaml", help="where to write the scenario")
+    up.add_argument("--mass-kg", type=_positive, help="the vehicle's mass guess [kg] (default: 1 kg assumed, "
+                    "wide mass bounds)")
+    up.add_argument("--name", help="the scenario's name")
+    up.add_argument("--timeout", type=_positive, default=30.0, help="wait this long for the autopilot [s]")
+    up.set_defaults(func=cmd_setup)
 
     from offboard.replay.cli import add_parser as add_replay_parser
 

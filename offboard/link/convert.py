@@ -12,6 +12,7 @@ explicit thrust model.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -141,4 +142,20 @@ def decode_attitude_target(msg) -> tuple[np.ndarray | None, np.ndarray | None, f
     return q, rates, thrust
 
 
-__all__ = ["StateAssembler", "attitude_target", "decode_attitude_target", "to_mavlink_quat"]
+
+# MAV_PARAM_TYPE values of the integer types (common.xml)
+INTEGER_PARAM_TYPES = frozenset((1, 2, 3, 4, 5, 6, 7, 8))
+
+
+def decode_param_value(value: float, param_type: int, *, bytewise: bool) -> float:
+    """PARAM_VALUE.param_value as a number.  PX4 sends integer parameters bytewise (the int's four bytes in the
+    float field, MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE); ArduPilot casts them (C cast)."""
+    if bytewise and int(param_type) in INTEGER_PARAM_TYPES:
+        raw = struct.pack("<f", float(value))
+        if int(param_type) in (1, 3, 5, 7):  # unsigned
+            return float(struct.unpack("<I", raw)[0])
+        return float(struct.unpack("<i", raw)[0])
+    return float(value)
+
+
+__all__ = ["StateAssembler", "attitude_target", "decode_attitude_target", "decode_param_value", "to_mavlink_quat"]

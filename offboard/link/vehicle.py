@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink2
 
 from offboard.control.thrust_model import ThrustModel
-from offboard.link.convert import StateAssembler, attitude_target
+from offboard.link.convert import StateAssembler, attitude_target, decode_param_value
 from offboard.link.profiles import (
     MAV_AUTOPILOT_INVALID, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_SET_MESSAGE_INTERVAL,
     MAV_MODE_FLAG_SAFETY_ARMED, AutopilotProfile, profile_for_autopilot,
@@ -202,7 +202,8 @@ class MavlinkVehicle(VehicleEvents):
                 msg.param_id.decode(errors="replace").rstrip("\x00")
             fut = self._params.get(name)
             if fut is not None and not fut.done():
-                fut.set_result(float(msg.param_value))
+                fut.set_result(decode_param_value(msg.param_value, msg.param_type,
+                                                  bytewise=self.profile is not None and self.profile.name == "px4"))
         elif kind == "EXTENDED_SYS_STATE":
             self.landed_state = int(msg.landed_state)
         elif kind == "HOME_POSITION":

@@ -86,6 +86,8 @@ class FlyOptions:
     mock_airborne: bool = False  # bundled mock: start in the air at the scenario's initial state
     mock_kw: dict = field(default_factory=dict)  # bundled mock: more ServerConfig fields (faults, params)
     mock_in_thread: bool | None = None  # None: thread in lockstep, subprocess in real time
+    from_vehicle: bool = False  # set the scenario up from the autopilot's parameters (offboard/setup), not config
+    mass_kg: float | None = None  # the mass guess for from_vehicle [kg] (None: assumed, wide bounds)
 
 
 # =================================================================================================
@@ -139,11 +141,47 @@ def _resolve(path: str) -> Path:
     return q if q.is_file() else p
 
 
+def check_from_vehicle(opts: FlyOptions) -> None:
+    """The options a set-up-from-the-vehicle flight needs (ConfigError naming the option otherwise)."""
+    if opts.mass_kg is not None and not opts.from_vehicle:
+        raise ConfigError("--mass-kg is the mass guess for setting up from the vehicle (--connect without "
+                          "--config); with a --config the scenario's controller.nominal.mass_kg is used")
+    if not opts.from_vehicle:
+        return
+    if opts.connect is None:
+        raise ConfigError("setting up from the vehicle needs --connect URL (the bundled mock flies a --config)")
+    if opts.backend != "pymavlink":
+        raise ConfigError("setting up from the vehicle reads its parameters over the pymavlink backend; with "
+                          "--backend mavsdk give a --config (e.g. one written by `offboard setup`)")
+    if opts.mass_kg is not None and not (math.isfinite(opts.mass_kg) and opts.mass_kg > 0):
+        raise ConfigError(f"--mass-kg must be > 0, got {opts.mass_kg}")
+
+
+async def setup_scenario(vehicle, opts: FlyOptions, run_dir: Path, say):
+    """The scenario set up from the vehicle's parameters (offboard/setup), written to ``run_dir/setup.yaml``
+    (what ``offboard replay`` and ``fly --config`` reuse); what was read and assumed is said."""
+    from offboard.setup import design, summary_lines, write_design
+    from offboard.setup.read import SetupError, params_from_vehicle
+
+    say(f"setting up from the vehicle: reading its parameters on {vehicle.url}")
+    try:
+        autopilot, params = await params_from_vehicle(vehicle)
+        d = design(autopilot, params, mass_kg=opts.mass_kg)
+    except (SetupError, ValueError) as exc:
+        raise ConfigError(f"cannot set up from the vehicle: {exc}") from None
+    path = write_design(d, run_dir / "setup.yaml", source=vehicle.url)
+    for line in summary_lines(d):
+        say(line)
+    say(f"scenario written to {path} (fly it again with --config {path})")
+    return load_fly_scenario(replace(opts, config=str(path)))
+
+
 def load_fly_scenario(opts: FlyOptions):
     if opts.backend not in ("pymavlink", "mavsdk"):
         raise ConfigError(f"--backend must be pymavlink or mavsdk, got {opts.backend!r}")
     if opts.backend == "mavsdk" and (opts.lockstep or (opts.connect is None and opts.personality != "px4")):
         raise ConfigError("the MAVSDK backend flies PX4 in real time only (no --lockstep, no ArduPilot)")
+    check_from_vehicle(opts)
     sc = load_scenario(_resolve(opts.config))
     if opts.controller is not None:
         sc = sc.with_overrides(controller=opts.controller)
@@ -235,9 +273,10 @@ def warm_up_controller(ctl) -> None:
 
 
 async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightResult:
-    sc = load_fly_scenario(opts)
-    mission = load_mission(opts.mission, sc, opts.duration_s)
-    rate = sc.setup.rate_hz
+    check_from_vehicle(opts)
+    sc = None if opts.from_vehicle else load_fly_scenario(opts)
+    if sc is not None:
+        load_mission(opts.mission, sc, opts.duration_s)  # a broken mission fails before anything is created
     run_dir = Path(opts.run_dir) if opts.run_dir else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=True)
     events_f = open(run_dir / "events.log", "w")
@@ -248,6 +287,27 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
         events_f.flush()
         prog.message(text)
 
+    def statustext(st):
+        say(f"autopilot {st}")
+
+    from sitl_mock.tlog import TlogWriter
+
+    tlog = TlogWriter(run_dir / "flight.tlog")
+    vehicle = None
+    if opts.from_vehicle:  # set up from the vehicle: the link opens first, the scenario follows from its parameters
+        vehicle = MavlinkVehicle(opts.connect, tlog=tlog, on_statustext=statustext)
+        await vehicle.open()
+        try:
+            sc = await setup_scenario(vehicle, opts, run_dir, say)
+        except BaseException:
+            await vehicle.close()
+            tlog.close()
+            events_f.close()
+            prog.close()
+            raise
+    mission = load_mission(opts.mission, sc, opts.duration_s)
+    rate = sc.setup.rate_hz
+
     own_mock = None
     url = opts.connect
     if url is None:
@@ -256,9 +316,6 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
             say(f"starting the bundled mock ({opts.personality}, {'lockstep' if opts.lockstep else 'real time'})")
             own_mock = start_bundled_mock(opts, sc, rate, run_dir)
         url = own_mock.url
-    from sitl_mock.tlog import TlogWriter
-
-    tlog = TlogWriter(run_dir / "flight.tlog")
     ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
     warm_up_controller(ctl)
     tm = sc.thrust_model
@@ -266,10 +323,9 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
                             ceiling_m=opts.ceiling_m)
     profile = PROFILES[opts.personality] if url is not None and opts.connect is None else None
 
-    def statustext(st):
-        say(f"autopilot {st}")
-
-    if opts.backend == "mavsdk":
+    if vehicle is not None:
+        pass  # opened above to read its parameters
+    elif opts.backend == "mavsdk":
         from offboard.link.mavsdk_backend import MavsdkVehicle
 
         vehicle = MavsdkVehicle(url, on_statustext=statustext)
@@ -321,7 +377,8 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
             f"offboard flies it to the start of the final descent ({mission.duration_s:.1f} s), the autopilot lands")
     tasks = []
     try:
-        await vehicle.open()
+        if not opts.from_vehicle:
+            await vehicle.open()
         tasks = [asyncio.ensure_future(loop.run(stop)), asyncio.ensure_future(vehicle.run_services(stop))]
 
         async def progress():
