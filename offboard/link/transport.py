@@ -20,6 +20,7 @@ import socket
 import time
 from dataclasses import dataclass, field
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink_rx
 from pymavlink.dialects.v20 import common as mavlink2
 
 from offboard.link.urls import LinkAddress, parse_link_url
@@ -63,7 +64,8 @@ class MavlinkConnection:
 
     @staticmethod
     def _new_parser():
-        p = mavlink2.MAVLink(None)
+        # ardupilotmega = common + ArduPilot's own messages (EKF_STATUS_REPORT, the estimator health we wait on)
+        p = mavlink_rx.MAVLink(None)
         p.robust_parsing = True
         return p
 

@@ -28,6 +28,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from offboard.control.thrust_model import ThrustModel
 from offboard.link.convert import StateAssembler, attitude_target
+from offboard.link.estimator import EstimatorHealth, FrameResetDetector
 from offboard.link.profiles import (
     MAV_AUTOPILOT_INVALID, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_SET_MESSAGE_INTERVAL,
     MAV_MODE_FLAG_SAFETY_ARMED, AutopilotProfile, profile_for_autopilot,
@@ -114,7 +115,7 @@ class MavlinkVehicle(VehicleEvents):
     backend = "pymavlink"
 
     def __init__(self, url: str, *, clock=time.monotonic, tlog=None, profile: AutopilotProfile | None = None,
-                 sysid: int = 1, compid: int = 191, on_statustext=None, on_state_batch=None):
+                 sysid: int = 1, compid: int = 191, on_statustext=None, on_state_batch=None, on_frame_reset=None):
         self.url = url
         self.clock = clock
         self.conn = MavlinkConnection(url, self._on_message, sysid=sysid, compid=compid, clock=clock, tlog=tlog)
@@ -127,6 +128,11 @@ class MavlinkVehicle(VehicleEvents):
         self.landed_state: int | None = None
         self.home: tuple | None = None  # HOME_POSITION x, y, z (local NED) [m]
         self.statustexts: list[StatusText] = []
+        #: estimator health (ESTIMATOR_STATUS / EKF_STATUS_REPORT / ODOMETRY quality) and local-frame resets;
+        #: on_frame_reset(FrameReset) is called in the receive path, before the loop sees the jumped state
+        self.estimator = EstimatorHealth()
+        self.frame_resets = FrameResetDetector()
+        self.on_frame_reset = on_frame_reset
         self.on_statustext = on_statustext
         self.on_state_batch = on_state_batch
         self.timesync = TimesyncStats()
@@ -187,9 +193,11 @@ class MavlinkVehicle(VehicleEvents):
                 return
             if self.profile is not None and msg.get_msgId() not in self.profile.state_streams:
                 return  # one source only: never a pose from one message and an attitude from another
-            if self.assembler.handle(msg, t_rx) is not None:
+            st = self.assembler.handle(msg, t_rx)
+            if st is not None:
                 self.states += 1
                 self._batch_new_state = True
+                self._watch_frame(msg, st, t_rx)
             return  # the loop is woken by the batch, the sequence by the clock
         elif kind == "COMMAND_ACK":
             fut = self._acks.get(int(msg.command))
@@ -208,6 +216,10 @@ class MavlinkVehicle(VehicleEvents):
         elif kind == "HOME_POSITION":
             if all(map(math.isfinite, (msg.x, msg.y, msg.z))):
                 self.home = (float(msg.x), float(msg.y), float(msg.z))
+        elif kind in ("ESTIMATOR_STATUS", "EKF_STATUS_REPORT"):
+            self.estimator.on_status(kind, int(msg.flags), t_rx)
+        elif kind == "GPS_GLOBAL_ORIGIN":
+            self.estimator.on_origin(msg.latitude, msg.longitude, msg.altitude)
         elif kind == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
             st = StatusText(t_rx, int(msg.severity), text.rstrip("\x00"))
@@ -217,6 +229,16 @@ class MavlinkVehicle(VehicleEvents):
         elif kind == "TIMESYNC":
             self._on_timesync(msg, t_rx)
         self._changed.set()
+
+    def _watch_frame(self, msg, st, t_rx: float) -> None:
+        odo = msg.get_type() == "ODOMETRY"
+        if odo:
+            self.estimator.on_odometry(int(msg.quality), msg.pose_covariance, t_rx)
+        r = self.frame_resets.update(st.t, st.p, st.v, int(msg.reset_counter) if odo else None)
+        if r is not None:
+            log.warning("local frame reset at t=%.3f s: %s, jump %s m", r.t, r.why, r.delta.round(3).tolist())
+            if self.on_frame_reset is not None:
+                self.on_frame_reset(r)
 
     def _batch_done(self) -> None:
         self._batch_pending = False

@@ -128,7 +128,12 @@ def brake_time(ref0: Reference, max_acc: float = 6.0, t_min: float = 1.0, t_max:
 
 
 class FlightPlan(Trajectory):
-    """Segments back to back in plan time; after the last one the final point is held."""
+    """Segments back to back in plan time; after the last one the final point is held.
+
+    ``offset`` [m, NED] is added to every position: when the autopilot's estimator resets its local frame (the
+    reported position jumps while the vehicle does not move), :meth:`shift` moves the whole reference with the
+    frame, so the vehicle keeps flying the same path in the world (re-anchoring, offboard/runtime/sequence.py).
+    """
 
     def __init__(self, segments: list[Segment]):
         if not segments:
@@ -136,6 +141,14 @@ class FlightPlan(Trajectory):
         self.segments = segments
         self.duration = segments[-1].start + segments[-1].duration
         self._names = [s.name for s in segments]
+        self.offset = np.zeros(3)
+
+    def shift(self, delta) -> None:
+        """Move the reference by ``delta`` [m, NED] (the local frame's jump: new frame - old frame)."""
+        d = np.asarray(delta, dtype=float).reshape(3)
+        if not np.all(np.isfinite(d)):
+            raise ValueError(f"flight plan shift must be finite, got {d.tolist()}")
+        self.offset = self.offset + d
 
     def segment_index(self, t: float) -> int:
         for i in range(len(self.segments) - 1, -1, -1):
@@ -153,7 +166,12 @@ class FlightPlan(Trajectory):
         if t != t:
             raise ValueError("flight plan sampled at t = NaN")
         seg = self.segments[self.segment_index(t)]
-        return seg.traj.sample(min(max(t - seg.start, 0.0), seg.duration))
+        r = seg.traj.sample(min(max(t - seg.start, 0.0), seg.duration))
+        if self.offset.any():
+            d = np.array(r.d, dtype=float)
+            d[0] += self.offset
+            r = Reference.from_array(d, r.yaw, r.yaw_rate, r.yaw_acc)
+        return r
 
     def _eval(self, t: float) -> Reference:
         return self.sample(t)

@@ -1,6 +1,7 @@
 """The flight sequence: a small state machine from connecting to handing the vehicle back.
 
-    connect -> configure -> preflight -> prestream -> mode -> arm -> fly (plan) -> handback -> landing -> done
+    connect -> configure -> preflight (estimate) -> prestream -> mode -> arm -> anchor -> fly (plan) -> handback
+      -> landing -> done
                                  any refusal: bounded retries, then "refused" with the reason
                   a fault, SIGINT/SIGTERM: -> failsafe/abort -> hold (or silence) -> handback -> landing -> done
 
@@ -13,6 +14,16 @@ Per autopilot (offboard/link/profiles.py):
   Thrust") is set -- or set it when told to; GUIDED (or GUIDED_NOGPS), arm (PreArm refusals such as "Need
   Position Estimate" are retried, bounded), the same flight, then LAND (or LOITER).
 
+Start-up on a real estimator: before planning, the sequence waits (``estimate_wait_s``, telling the user what is
+missing every few seconds) for a valid, converged estimate -- PX4 ESTIMATOR_STATUS / ArduPilot EKF_STATUS_REPORT
+flags, ODOMETRY quality and position variance (offboard/link/estimator.py) -- and for the first state (ArduCopter
+sends no LOCAL_POSITION_NED before its EKF has an origin).  An autopilot that reports no estimator status is
+flown on its own arming checks.  The plan checked before arming is provisional: it is rebuilt (anchored) from
+the state at arming, with home = the take-off point, because the local frame moves while the estimator
+converges.  An estimator reset during the flight (ODOMETRY reset_counter, or a position step no vehicle makes)
+shifts the reference and home with the frame (``FlightPlan.shift``) and is logged; the tracking failsafe never
+sees the jump.
+
 Every request is retried a bounded number of times with the autopilot's own words (its STATUSTEXT) in the
 message; every wait has a vehicle-time limit and a wall-time cap, so nothing hangs silently.  The vehicle is
 never left in OFFBOARD/GUIDED without setpoints: the stream stops only after the hand-back mode is confirmed
@@ -23,6 +34,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import time
 from dataclasses import dataclass
 
@@ -37,6 +49,9 @@ from offboard.trajectory import Hover
 log = logging.getLogger("offboard.sequence")
 
 ACCEPTED = 0
+ESTIMATOR_STATUS = 230
+EKF_STATUS_REPORT = 193
+GPS_GLOBAL_ORIGIN = 49
 EXTENDED_SYS_STATE = 245
 HOME_POSITION = 242
 MAV_CMD_REQUEST_MESSAGE = 512
@@ -71,6 +86,9 @@ class SequenceOptions:
     land_timeout_s: float = 120.0
     disarm_after_landed_s: float = 5.0
     prestream_s: float | None = None
+    estimate_wait_s: float = 120.0  # PX4 SIH needs ~37 s from boot, ArduCopter ~43 s
+    estimate_report_s: float = 5.0  # how often the wait says what is still missing
+    no_status_s: float = 2.0  # no estimator status this long after asking: rely on the arming checks
 
     def __post_init__(self):
         for name in ("end", "on_fault"):
@@ -110,6 +128,10 @@ class FlightSequence:
         self._in_flight = False  # we may have the vehicle in OFFBOARD/GUIDED: a hand-back is owed
         self._airborne_start = False
         self._force_exit = False
+        self.resets: list = []  # FrameReset (offboard/link/estimator.py) seen while we had a plan
+        self.estimate_wait_s: float | None = None  # how long the start-up waited for the estimate
+        if hasattr(vehicle, "on_frame_reset"):
+            vehicle.on_frame_reset = self.on_frame_reset
 
     # -- reporting ------------------------------------------------------------------------------------------
     def say(self, text: str) -> None:
@@ -132,6 +154,19 @@ class FlightSequence:
             self._wake.set()
         else:
             self.say(f"also: {fault}")
+
+    def on_frame_reset(self, reset) -> None:
+        """The autopilot's local frame jumped by reset.delta (called in the receive path, before the loop steps on
+        the jumped state): move the reference and home with it -- the vehicle did not move -- and log it."""
+        self.resets.append(reset)
+        if self.plan is None:
+            return
+        self.plan.shift(reset.delta)
+        if self.home is not None:
+            self.home = self.home + reset.delta
+            self.loop.home = self.home
+        self.say(f"estimator reset ({reset.why}): local frame moved by {np.round(reset.delta, 3).tolist()} m; "
+                 "reference and home re-anchored")
 
     def request_abort(self, reason: str) -> None:
         if self.abort_reason is None:
@@ -181,6 +216,7 @@ class FlightSequence:
                 await self._preflight()
                 await self._prestream()
                 await self._take_control()
+                await self._anchor()
                 await self._fly()
                 await self._handback(self.opt.end, "mission complete")
                 await self._landing()
@@ -233,22 +269,66 @@ class FlightSequence:
                 await v.set_message_interval(mid, -1)
             except LinkTimeout:
                 pass
-        for mid, hz in ((EXTENDED_SYS_STATE, 5.0),):
+        status = ESTIMATOR_STATUS if p is PX4 else EKF_STATUS_REPORT
+        for mid, hz in ((EXTENDED_SYS_STATE, 5.0), (status, 5.0)):
             try:
                 await v.set_message_interval(mid, hz)
             except LinkTimeout:
                 pass
-        try:
-            await v.command(MAV_CMD_REQUEST_MESSAGE, float(HOME_POSITION), timeout=0.5, resends=1)
-        except LinkTimeout:
-            pass
-        if not await self._wait(lambda: v.state is not None, self.opt.first_state_wall_s,
-                                wall_s=self.opt.first_state_wall_s):
+        for mid in (HOME_POSITION, GPS_GLOBAL_ORIGIN):
+            try:
+                await v.command(MAV_CMD_REQUEST_MESSAGE, float(mid), timeout=0.5, resends=1)
+            except LinkTimeout:
+                pass
+        if not await self._wait(lambda: v.state is not None or self._estimate().ready is False,
+                                self.opt.first_state_wall_s, wall_s=self.opt.first_state_wall_s):
             names = " + ".join(str(m) for m in p.state_streams)
             raise SequenceError(f"no vehicle state (message {names}) within {self.opt.first_state_wall_s:g} s"
                                 f"{'; rejected: ' + str(v.assembler.rejected) if v.assembler.rejected else ''}")
         v.answer_any_state = False
-        self.say(f"state from {v.assembler.source} at {rate:g} Hz requested")
+        self.say(f"state from {v.assembler.source or ' + '.join(str(m) for m in p.state_streams)} at {rate:g} Hz "
+                 "requested")
+
+    def _estimate(self):
+        """The estimator's verdict now (offboard/link/estimator.py); None-ready for a backend without one."""
+        v = self.vehicle
+        est = getattr(v, "estimator", None)
+        if est is None:
+            from offboard.link.estimator import Verdict
+
+            return Verdict(None, f"the {v.backend} backend does not report estimator status")
+        return est.verdict(getattr(v, "clock", time.monotonic)())
+
+    async def _wait_estimate(self) -> None:
+        """Wait for a valid, converged estimate and a state (see the module docstring); say so on the terminal."""
+        v = self.vehicle
+        t0 = self.loop.now()
+        wall0 = time.monotonic()
+        last_say, last_why = -math.inf, None
+        while True:
+            self._check()
+            vd = self._estimate()
+            waited = self.loop.now() - t0
+            if v.state is not None and vd.ready:
+                self.estimate_wait_s = waited
+                self.say(f"estimate valid and converged{f' after waiting {waited:.1f} s' if waited > 0.5 else ''}: "
+                         f"{vd.why}")
+                return
+            if vd.ready is None and v.state is not None and waited >= self.opt.no_status_s:
+                self.estimate_wait_s = waited
+                self.say(f"{vd.why}: relying on its arming checks for the estimate")
+                return
+            if waited >= self.opt.estimate_wait_s or time.monotonic() - wall0 > 1.5 * self.opt.estimate_wait_s + 5:
+                what = vd.why if v.state is not None or vd.ready is False else "no vehicle state"
+                if v.state is None:
+                    what += f"; no state ({' + '.join(str(m) for m in v.profile.state_streams)}) yet"
+                raise SequenceError(f"no valid, converged estimate within {self.opt.estimate_wait_s:g} s: {what}")
+            if vd.ready is not None or v.state is None:
+                why = vd.why + ("" if v.state is not None else "; no local position yet")
+                if waited - last_say >= self.opt.estimate_report_s or (why != last_why and waited - last_say >= 1.0):
+                    self.say(f"waiting for a valid, converged estimate ({waited:.0f} s): {why}")
+                    last_say, last_why = waited, why
+            await v.changed(0.1)
 
     def _on_ground(self) -> bool:
         v = self.vehicle
@@ -260,14 +340,15 @@ class FlightSequence:
     async def _preflight(self) -> None:
         self._enter("preflight")
         v = self.vehicle
+        await self._wait_estimate()
         await self._wait(lambda: v.landed_state is not None and v.home is not None, 2.0, wall_s=3.0)
         st = v.state
         on_ground = self._on_ground()
         self._airborne_start = not on_ground
-        if v.home is not None:
+        if on_ground:
+            home = st.p.copy()  # the take-off point (HOME_POSITION lags the estimate while it converges)
+        elif v.home is not None:
             home = np.array(v.home, dtype=float)
-        elif on_ground:
-            home = st.p.copy()
         else:
             raise SequenceError("the vehicle is flying and sent no HOME_POSITION: cannot place the mission")
         self.home = home
@@ -280,7 +361,7 @@ class FlightSequence:
             raise SequenceError(why)
         segs = ", ".join(f"{s.name} {s.duration:.1f} s" for s in self.plan.segments)
         self.say(f"plan: {segs} (total {self.plan.duration:.1f} s); home {np.round(home, 2).tolist()}, "
-                 f"{'on the ground' if on_ground else 'airborne'}")
+                 f"{'on the ground' if on_ground else 'airborne'} (re-anchored at the state at arming)")
         p = v.profile
         if p.thrust_param == "GUID_OPTIONS":
             await self._check_guid_options()
@@ -377,6 +458,30 @@ class FlightSequence:
             self.say(f"arming refused: {why}; retry {i + 1}/{self.opt.arm_tries}")
             await self._sleep(self.opt.arm_retry_s)
         raise SequenceError(f"arming refused {self.opt.arm_tries} times: {why}")
+
+    async def _anchor(self) -> None:
+        """Rebuild the plan from the state at arming (or at taking control, airborne): the estimate at connect is
+        not where the vehicle is in the local frame by then (the frame moves while the estimator converges)."""
+        self._enter("anchor")
+        v = self.vehicle
+        st = v.state
+        on_ground = not self._airborne_start
+        home = st.p.copy() if on_ground else self.home
+        yaw = float(quat_to_euler(st.q)[2])
+        n0 = len(self.resets)
+        plan = await asyncio.to_thread(self.make_plan, st.p.copy(), yaw, on_ground, home)
+        why = await asyncio.to_thread(lambda: check_plan(plan.points(), home, self.limits))
+        if why:
+            raise SequenceError(why)
+        for r in self.resets[n0:]:  # a reset while the plan was being built: the state above is pre-reset
+            plan.shift(r.delta)
+            home = home + r.delta
+        moved = float(np.linalg.norm(home - self.home)) if self.home is not None else 0.0
+        self.plan, self.home = plan, home
+        self.loop.home = home
+        self.say(f"plan anchored at the state at {'arming' if on_ground else 'taking control'}: p "
+                 f"{np.round(st.p, 2).tolist()} m, yaw {np.degrees(yaw):.1f} deg; home {np.round(home, 2).tolist()}"
+                 f"{f' (the estimate moved {moved:.2f} m since the check)' if moved > 0.01 else ''}")
 
     async def _fly(self) -> None:
         self._enter("fly")
