@@ -290,7 +290,7 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
     def statustext(st):
         say(f"autopilot {st}")
 
-    from sitl_mock.tlog import TlogWriter
+    from flightdata.tlog import TlogWriter
 
     tlog = TlogWriter(run_dir / "flight.tlog")
     vehicle = None
