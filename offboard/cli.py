@@ -149,6 +149,9 @@ def cmd_setup(args) -> int:
         d = design(autopilot, params, mass_kg=args.mass_kg, name=args.name)
     except ValueError as exc:
         raise ConfigError(f"offboard setup: {exc}") from None
+    if args.vehicle is not None:  # the bundled mock flies this vehicle file instead of the assumed airframe
+        d.scenario["vehicle"] = args.vehicle
+        d.assumed.append(f"the bundled mock flies {args.vehicle} (--vehicle), not the assumed airframe")
     path = write_design(d, args.out, source=source)
     for line in summary_lines(d):
         print(f"  {line}")
@@ -256,6 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--mass-kg", type=_positive, help="the vehicle's mass guess [kg] (default: 1 kg assumed, "
                     "wide mass bounds)")
     up.add_argument("--name", help="the scenario's name")
+    up.add_argument("--vehicle", metavar="PATH", help="the vehicle the bundled mock flies for this scenario (a "
+                    "vehicle YAML, relative to the written file), instead of the airframe the rules assumed")
     up.add_argument("--timeout", type=_positive, default=30.0, help="wait this long for the autopilot [s]")
     up.set_defaults(func=cmd_setup)
 

@@ -52,9 +52,16 @@ async def read_params(vehicle, autopilot: str, *, timeout_s: float = 0.7, resend
 
 
 async def params_from_vehicle(vehicle, *, timeout_s: float = 30.0) -> tuple[str, dict]:
-    """(autopilot name, parameters) from an open vehicle."""
-    autopilot = await wait_for_autopilot(vehicle, timeout_s)
-    params = await read_params(vehicle, autopilot)
+    """(autopilot name, parameters) from an open vehicle.  Our HEARTBEAT runs meanwhile (an autopilot behind a
+    ``udpout://`` or serial link learns of us from it)."""
+    stop = asyncio.Event()
+    services = asyncio.ensure_future(vehicle.run_services(stop, timesync_hz=0))
+    try:
+        autopilot = await wait_for_autopilot(vehicle, timeout_s)
+        params = await read_params(vehicle, autopilot)
+    finally:
+        stop.set()
+        await services
     if not params:
         raise SetupError(f"the {autopilot} autopilot on {vehicle.url} answered none of its parameters "
                          f"({', '.join(s.name for s in specs(autopilot)[:3])}, ...)")

@@ -54,7 +54,9 @@ def render(d: Design, *, source: str = "") -> str:
     """The YAML text of the design's scenario (it loads back to the same mapping)."""
     comments = {k: rule for k, _, rule in d.derived}
     comments.update({
-        "vehicle": "the airframe assumed (for the bundled mock only: `fly --config` without --connect)",
+        "vehicle": ("the airframe assumed (for the bundled mock only: `fly --config` without --connect)"
+                    if isinstance(d.scenario.get("vehicle"), dict) else
+                    "the vehicle the bundled mock flies (`fly --config` without --connect)"),
         "thrust_model.max_thrust_n": comments.get("thrust_model.max_thrust_n"),
         "thrust_model.curve_factor": "the autopilot linearizes its motors (see the header)",
         "controller.nominal.mass_kg": "the mass guess" if not any("mass not given" in a for a in d.assumed)
