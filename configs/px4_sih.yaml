@@ -27,8 +27,10 @@ controller:
   bounds:
     mass_kg: [0.25, 1.8]                                 # [m / 4, usable thrust / g]: wide, no mass guess
     inertia_kg_m2: [0.00832, 0.08985]                    # [I_min / 3, 3 I_max]
+    force_disturbance_n: 2.942                           # 0.3 m g per axis
+    drag_n_s_m: [0, 2]                                   # [0, 2 m / 1 s]
   limits:
-    thrust_n: [2.353, 17.65]                             # [thrust min, 0.9 x thrust max] x T_max
+    thrust_n: [2.353, 19.61]                             # [thrust min, thrust max] x T_max
     tilt_max_deg: 45                                     # MPC_TILTMAX_AIR
     rate_max_rad_s: [3.84, 3.84, 3.491]                  # MC_*RATE_MAX
   gains:
@@ -42,6 +44,8 @@ controller:
       alpha: 0                                           # inertia adaptation: torque output only
       s_max: 1                                           # [m/s] bound on |S| off the path
       coupling_max: 1                                    # [rad/s] bound on the coupling term
+      gamma_d: 2.777                                     # m (k_s / m / (2 x 1))^2: the estimate loop damped at 1
+      gamma_drag: 2.777                                  # gamma_d / (1 m/s)^2
 thrust_model:
   max_thrust_n: 19.61                                    # m g / MPC_THR_HOVER (hover thrust m g at 0.5)
   curve_factor: 0                                        # the autopilot linearizes its motors (see the header)

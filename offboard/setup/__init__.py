@@ -2,7 +2,7 @@
 
     params (dict) --design()--> Design (scenario mapping, read, assumed, derived) --render()--> commented YAML
 
-:mod:`offboard.setup.params` lists what is read, :mod:`offboard.setup.design` holds the rules (pure),
+:mod:`offboard.setup.params` lists what is read, :mod:`offboard.setup.rules` holds the rules (pure),
 :mod:`offboard.setup.render` writes the YAML, :mod:`offboard.setup.read` reads the parameters over an open
 link.  ``offboard setup --connect URL --out FILE`` and ``offboard fly --connect URL`` (no --config) use it;
 docs/setup.md gives every rule with its units.
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from offboard.setup.design import Design, design
+from offboard.setup.rules import Design, design
 from offboard.setup.render import render
 
 CONFIGS_DIR = Path(__file__).resolve().parents[2] / "configs"

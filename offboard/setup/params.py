@@ -1,7 +1,7 @@
 """Which parameters ``offboard setup`` reads from each autopilot, with their units and stock values.
 
 Pure data: the I/O that reads them is :mod:`offboard.setup.read`, the rules that use them
-:mod:`offboard.setup.design`.  A parameter the autopilot does not have (older or newer firmware) takes the
+:mod:`offboard.setup.rules`.  A parameter the autopilot does not have (older or newer firmware) takes the
 stock value listed here, and the setup says so ("assumed").
 """
 

@@ -2,7 +2,7 @@
 
 Uses the vehicle backend's own parameter machinery (:meth:`offboard.link.vehicle.MavlinkVehicle.get_param`,
 PARAM_REQUEST_READ with resends; PX4's bytewise integers decoded at the link boundary).  The rules that turn
-the values into a scenario are pure (:mod:`offboard.setup.design`).
+the values into a scenario are pure (:mod:`offboard.setup.rules`).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""A :class:`~offboard.setup.design.Design` as a commented scenario YAML the user can read, edit and fly
+"""A :class:`~offboard.setup.rules.Design` as a commented scenario YAML the user can read, edit and fly
 (``offboard fly --config FILE``): a header with what was read and assumed, and after each derived number the
 rule that produced it.  Pure (text out)."""
 
@@ -8,7 +8,7 @@ import math
 
 import yaml
 
-from offboard.setup.design import Design
+from offboard.setup.rules import Design
 from offboard.setup.params import specs
 
 _WIDTH = 56  # column of the inline comments

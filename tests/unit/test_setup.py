@@ -16,7 +16,7 @@ from offboard.control.registry import make_controller
 from offboard.link.convert import decode_param_value
 from offboard.scenario import load_scenario, scenario_from_section
 from offboard.setup import design, render
-from offboard.setup.design import G
+from offboard.setup.rules import G
 from offboard.setup.files import parse_param_text
 
 DATA = Path(__file__).parent / "data"
@@ -40,7 +40,7 @@ def test_px4_thrust_model_and_limits_from_its_parameters():
     assert sc["thrust_model"]["max_thrust_n"] == pytest.approx(G / 0.5, rel=1e-3)
     lim = sc["controller"]["limits"]
     assert lim["thrust_n"][0] == pytest.approx(0.12 * G / 0.5, rel=1e-3)  # MPC_THR_MIN
-    assert lim["thrust_n"][1] == pytest.approx(0.9 * G / 0.5, rel=1e-3)  # 10 % left for attitude
+    assert lim["thrust_n"][1] == pytest.approx(1.0 * G / 0.5, rel=1e-3)  # MPC_THR_MAX
     assert lim["tilt_max_deg"] == 45.0  # MPC_TILTMAX_AIR
     assert lim["rate_max_rad_s"] == pytest.approx([math.radians(220), math.radians(220), math.radians(200)],
                                                   rel=1e-3)
@@ -114,7 +114,7 @@ def test_hover_thrust_is_the_hover_throttle_for_any_mass(kind, mass):
     uh = d.read["MPC_THR_HOVER" if kind == "px4" else "MOT_THST_HOVER"]
     assert tm.to_normalized(m * G) == pytest.approx(uh, rel=1e-3)
     lo, hi = sc["controller"]["bounds"]["mass_kg"]
-    assert lo < m <= hi and hi * G <= sc["controller"]["limits"]["thrust_n"][1] * 1.001
+    assert lo < m <= hi and hi * G <= 0.9 * sc["controller"]["limits"]["thrust_n"][1] * 1.001
     assert gains(d)["k_s"] / m == pytest.approx(gains(design(kind, stock(kind), mass_kg=m))["k_s"] / m)
 
 

@@ -14,7 +14,8 @@ The rules, in order (SI units; "norm" is the autopilot's normalized command):
    r = R_REF (m/1 kg)^(1/3), I_xx = I_yy = m r^2, I_zz = IZZ_RATIO I_xx.
 2. Thrust model: hover thrust m g at the hover throttle u_h (MPC_THR_HOVER / MOT_THST_HOVER), linear in the
    command because the autopilot linearizes its motors with THR_MDL_FAC / MOT_THST_EXPO: T_max = m g / u_h.
-3. Limits: thrust [u_min, HEADROOM u_max] T_max; tilt from MPC_TILTMAX_AIR / ANGLE_MAX; body-rate limits from
+3. Limits: thrust [u_min, u_max] T_max (the autopilot's allocator keeps attitude authority when the collective
+   saturates); tilt from MPC_TILTMAX_AIR / ANGLE_MAX; body-rate limits from
    MC_*RATE_MAX / ATC_RATE_*_MAX (ACRO_*_RATE when those are 0).
 4. Inner loop per axis i (roll, pitch, yaw):
    PX4 (rate loop): alpha_i = angular acceleration of one unit of normalized torque: quad-X allocation,
@@ -30,7 +31,12 @@ The rules, in order (SI units; "norm" is the autopilot's normalized command):
    e'' + (k_s/m) e' + (k_s/m) c e = 0 gives k_s = 2 ZETA w_p m [N s/m], c = w_p / (2 ZETA) [1/s].
 6. Coupling and adaptation: k_q = m g / (COUPLING lambda_rp) [N] so that the coupling gain T/k_q at hover is
    COUPLING lambda_rp; gamma = GAMMA_PER_KG m; mass bounds [m / 4, T_usable / g] without a mass guess (wide:
-   the ASMC finds m_hat), [m / 2, min(2 m, T_usable / g)] with one; s_max, coupling_max as configs/paper_realistic.
+   the ASMC finds m_hat), [m / 2, min(2 m, T_usable / g)] with one, T_usable = HEADROOM x max thrust (the
+   heaviest vehicle that still hovers with room to climb and steer); s_max, coupling_max as configs/paper_realistic.
+7. Force-disturbance and drag estimates (docs/theory.md A13-A15): with d_hat' = gamma_d S the loop
+   m S' = -k_s S + (d - d_hat) is second order, w_d = sqrt(gamma_d / m); damped at ZETA_D:
+   gamma_d = m (k_s / m / (2 ZETA_D))^2 [kg/s^2]; the drag estimate learns as fast at V_DRAG:
+   gamma_drag = gamma_d / V_DRAG^2 [kg/m^2]; bounds |d_hat| <= FORCE_SHARE m g, D_hat in [0, 2 m / 1 s].
 """
 
 from __future__ import annotations
@@ -45,7 +51,7 @@ M_ASSUMED_KG = 1.0  # mass assumed without --mass-kg [kg]
 L_REF_M = 0.20  # moment arm of the reference quad (PX4 SIH: SIH_L_ROLL) at 1 kg [m]
 R_REF_M = 0.158  # radius of gyration of the reference quad (sqrt(0.025 kg m^2 / 1 kg)) at 1 kg [m]
 IZZ_RATIO = 1.2  # I_zz / I_xx of a flat quad (reference: 0.030 / 0.025)
-HEADROOM = 0.9  # share of the maximum thrust the position loop may use; the rest is left for attitude control
+HEADROOM = 0.9  # share of the maximum thrust a vehicle may need to hover (the heaviest m_hat: T_usable / g)
 N_SEP = 4.0  # rate-loop crossover / attitude bandwidth (PX4)
 N_POS = 2.0  # attitude bandwidth / position bandwidth
 ZETA = 0.8  # position-loop damping
@@ -56,6 +62,9 @@ MOTOR_TAU_S = 0.03  # motor lag assumed for the mock vehicle [s]
 RATE_HZ = 250.0  # control rate [Hz]
 S_MAX = 1.0  # [m/s] bound on |S| (configs/paper_realistic.yaml)
 COUPLING_MAX = 1.0  # [rad/s] bound on the coupling term
+ZETA_D = 1.0  # damping of the disturbance-estimate loop
+V_DRAG = 1.0  # [m/s] speed at which the drag estimate learns as fast as the force estimate
+FORCE_SHARE = 0.3  # |d_hat| bound as a share of the weight (~17 deg of tilt)
 
 
 @dataclass
@@ -163,8 +172,8 @@ def design(autopilot: str, params: dict, *, mass_kg: float | None = None, name: 
     _check(5.0 <= tilt <= 89.0, f"tilt limit {tilt:g} deg must be in [5, 89]")
     for i, r in enumerate(rate_max):
         _check(r > 0.1, f"rate limit of axis {i} ({math.degrees(r):g} deg/s) must be > 5.7 deg/s")
-    thrust = [_r(u_lo * t_max), _r(HEADROOM * u_hi * t_max)]
-    d.note("controller.limits.thrust_n", thrust, f"[thrust min, {HEADROOM} x thrust max] x T_max")
+    thrust = [_r(u_lo * t_max), _r(u_hi * t_max)]
+    d.note("controller.limits.thrust_n", thrust, "[thrust min, thrust max] x T_max")
     d.note("controller.limits.tilt_max_deg", _r(tilt), "MPC_TILTMAX_AIR" if px4 else "ANGLE_MAX / 100")
     rate_max = [_r(x) for x in rate_max]
     d.note("controller.limits.rate_max_rad_s", rate_max, rate_rule)
@@ -208,7 +217,7 @@ def design(autopilot: str, params: dict, *, mass_kg: float | None = None, name: 
     k_q = d.note("controller.gains.asmc.k_q", _r(m * G / (COUPLING * lam_rp)),
                  f"m g / ({COUPLING} x roll/pitch bandwidth): coupling gain T/k_q = {COUPLING} x bandwidth")
     gamma = d.note("controller.gains.asmc.gamma", _r(GAMMA_PER_KG * m), f"{GAMMA_PER_KG} x m")
-    m_usable = thrust[1] / G
+    m_usable = HEADROOM * thrust[1] / G
     if mass_kg is None:
         mb = [_r(m / 4.0), _r(m_usable)]
         rule = "[m / 4, usable thrust / g]: wide, no mass guess"
@@ -220,8 +229,16 @@ def design(autopilot: str, params: dict, *, mass_kg: float | None = None, name: 
     ib = [_r(min(inertia) / 3.0), _r(max(inertia) * 3.0)]
     d.note("controller.bounds.inertia_kg_m2", ib, "[I_min / 3, 3 I_max]")
 
+    # 7. force-disturbance and drag estimates
+    gamma_d = d.note("controller.gains.asmc.gamma_d", _r(m * (k_s / m / (2.0 * ZETA_D)) ** 2),
+                     f"m (k_s / m / (2 x {ZETA_D:g}))^2: the estimate loop damped at {ZETA_D:g}")
+    gamma_drag = d.note("controller.gains.asmc.gamma_drag", _r(gamma_d / V_DRAG ** 2),
+                        f"gamma_d / ({V_DRAG:g} m/s)^2")
+    fb = d.note("controller.bounds.force_disturbance_n", _r(FORCE_SHARE * m * G), f"{FORCE_SHARE} m g per axis")
+    db = d.note("controller.bounds.drag_n_s_m", [0.0, _r(2.0 * m)], "[0, 2 m / 1 s]")
+
     gains = {"c": c, "k_s": k_s, "k_omega": k_q, "k_q": k_q, "k_beta": k_beta, "gamma": gamma, "alpha": 0.0,
-             "s_max": S_MAX, "coupling_max": COUPLING_MAX}
+             "s_max": S_MAX, "coupling_max": COUPLING_MAX, "gamma_d": gamma_d, "gamma_drag": gamma_drag}
     vehicle = _mock_vehicle(autopilot, p, m, inertia, arm, t_m, alpha, name)
     d.scenario = {
         "name": name or f"{autopilot}_from_vehicle",
@@ -231,7 +248,7 @@ def design(autopilot: str, params: dict, *, mass_kg: float | None = None, name: 
         "controller": {
             "type": "asmc", "output": "rates", "rate_hz": RATE_HZ,
             "nominal": {"mass_kg": _r(m), "inertia_kg_m2": inertia, "gravity_m_s2": G},
-            "bounds": {"mass_kg": mb, "inertia_kg_m2": ib},
+            "bounds": {"mass_kg": mb, "inertia_kg_m2": ib, "force_disturbance_n": fb, "drag_n_s_m": db},
             "limits": {"thrust_n": thrust, "tilt_max_deg": _r(tilt), "rate_max_rad_s": rate_max},
             "gains": {"asmc": gains},
         },
