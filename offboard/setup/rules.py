@@ -23,7 +23,8 @@ The rules, in order (SI units; "norm" is the autopilot's normalized command):
    rate-loop crossover w_i = K_i P_i alpha_i [rad/s]; the attitude bandwidth lambda_i = min(w_i / N_SEP,
    MC_*_P) (PX4's own attitude gain is what its rate loop was tuned to follow).
    ArduPilot (body rates integrated into an attitude target, the target's rate slewed at ATC_ACCEL_*_MAX =
-   a_i): lambda_i = min(ATC_ANG_*_P, a_i / r_i) with r_i the rate limit: a command that swings by up to r_i
+   a_i): lambda_i = min(ATC_ANG_*_P, a_i / r_i) with r_i the rate limit (ATC_RATE_*_MAX, or ACRO_*_RATE when
+   0, at most R_CMD_ARDUPILOT: a mission needs far less, and a lower limit buys bandwidth): a command that swings by up to r_i
    at bandwidth lambda_i slews at most lambda_i r_i <= a_i, so the shaping never lags the command (the
    limit cycle of a yaw loop tuned for an instant rate response).
    k_beta_i = 2 lambda_i (beta = -k_beta q~, q~ ~ theta / 2), at most K_BETA_MAX.
@@ -62,6 +63,7 @@ MOTOR_TAU_S = 0.03  # motor lag assumed for the mock vehicle [s]
 RATE_HZ = 250.0  # control rate [Hz]
 S_MAX = 1.0  # [m/s] bound on |S| (configs/paper_realistic.yaml)
 COUPLING_MAX = 1.0  # [rad/s] bound on the coupling term
+R_CMD_ARDUPILOT = 3.0  # [rad/s] rate limit of our command on ArduPilot (the slew rule trades it for bandwidth)
 ZETA_D = 1.0  # damping of the disturbance-estimate loop
 V_DRAG = 1.0  # [m/s] speed at which the drag estimate learns as fast as the force estimate
 FORCE_SHARE = 0.3  # |d_hat| bound as a share of the weight (~17 deg of tilt)
@@ -164,10 +166,10 @@ def design(autopilot: str, params: dict, *, mass_kg: float | None = None, name: 
         rate_max, why = [], []
         for key, fallback in (("ATC_RATE_R_MAX", "ACRO_RP_RATE"), ("ATC_RATE_P_MAX", "ACRO_RP_RATE"),
                               ("ATC_RATE_Y_MAX", "ACRO_Y_RATE")):
-            v = p[key] if p[key] > 0 else p[fallback]
-            rate_max.append(math.radians(v))
+            v = math.radians(p[key] if p[key] > 0 else p[fallback])
+            rate_max.append(min(v, R_CMD_ARDUPILOT))
             why.append(key if p[key] > 0 else f"{fallback} ({key} = 0)")
-        rate_rule = ", ".join(why)
+        rate_rule = f"min({', '.join(why)}, {R_CMD_ARDUPILOT:g} rad/s)"
     _check(0.0 <= u_lo < u_hi <= 1.0, f"thrust range [{u_lo:g}, {u_hi:g}] must satisfy 0 <= min < max <= 1")
     _check(5.0 <= tilt <= 89.0, f"tilt limit {tilt:g} deg must be in [5, 89]")
     for i, r in enumerate(rate_max):

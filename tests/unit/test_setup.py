@@ -85,8 +85,8 @@ def test_ardupilot_yaw_bandwidth_from_its_acceleration_limit():
     assert sc["thrust_model"]["max_thrust_n"] == pytest.approx(G / d.read["MOT_THST_HOVER"], rel=1e-3)
     assert sc["controller"]["limits"]["tilt_max_deg"] == 30.0  # ANGLE_MAX 3000 cdeg
     r = sc["controller"]["limits"]["rate_max_rad_s"]
-    # ATC_RATE_*_MAX = 0 (no limit) in the stock set: ACRO_RP_RATE / ACRO_Y_RATE are the limits
-    assert r == pytest.approx([math.radians(360), math.radians(360), math.radians(202.5)], rel=1e-3)
+    # ATC_RATE_*_MAX = 0 (no limit) in the stock set: ACRO_RP_RATE / ACRO_Y_RATE (360, 202.5 deg/s), at most 3 rad/s
+    assert r == pytest.approx([3.0, 3.0, 3.0], rel=1e-3)
     kb = gains(d)["k_beta"]
     a_rp, a_y = math.radians(1100), math.radians(270)  # ATC_ACCEL_R/P_MAX 110000, ATC_ACCEL_Y_MAX 27000 cdeg/s^2
     assert kb[0] == pytest.approx(2 * min(4.5, a_rp / r[0]), rel=2e-3)
