@@ -13,6 +13,7 @@ import json
 import sys
 
 from offboard.config import ConfigError
+from offboard.control.autopilot_position import BASELINES
 from offboard.control.registry import CONTROLLERS
 from offboard.scenario import DISTURBANCES
 
@@ -168,7 +169,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "a MAVSDK offboard_from_csv CSV (default configs/missions/first_flight.yaml, or the scenario's "
                     "own mission when --config is given); a NAV_LAND / RTL end is handed to the autopilot")
     fp.add_argument("--scenario-mission", action="store_true", help="fly the scenario's own mission")
-    fp.add_argument("--controller", choices=list(CONTROLLERS), help="override the scenario's controller")
+    fp.add_argument("--controller", choices=list(CONTROLLERS) + list(BASELINES),
+                    help="override the scenario's controller; px4 / ardupilot: the autopilot's own position "
+                         "controller flies the same plan (SET_POSITION_TARGET_LOCAL_NED), the baseline")
     fp.add_argument("--rate", type=_positive, help="control rate [Hz] (default: the scenario's, 250)")
     fp.add_argument("--lockstep", action="store_true", help="lockstep with the mock: one step per state, on "
                     "vehicle time (faster than real time)")

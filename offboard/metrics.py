@@ -8,6 +8,7 @@ Definitions (also in README.md, "Reading the results"):
 - rmse_last_half_m: RMS of |e| over the second half of the run.
 - error_at_s: |e| at 5, 10 and 20 s (null beyond the run).
 - thrust_n / torque_nm: max, min and RMS over the last 10 s (torque per axis, as applied to the vehicle).
+- heading_error_p95_rad (flights): 95th percentile of |yaw - yaw_ref| (wrapped to [-pi, pi]) over the mission.
 """
 
 from __future__ import annotations
@@ -35,6 +36,20 @@ def settling_time(t: np.ndarray, err: np.ndarray, band: float = SETTLE_BAND_M) -
 def _f(x) -> float | None:
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+def yaw_of(q: np.ndarray) -> np.ndarray:
+    """Yaw [rad] of scalar-last body->NED quaternions (n, 4) (ZYX Euler)."""
+    x, y, z, w = (q[:, i] for i in range(4))
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def heading_error_p95(q: np.ndarray, yaw_ref: np.ndarray) -> float | None:
+    """95th percentile of the wrapped heading error |yaw(q) - yaw_ref| [rad] (None without samples)."""
+    if len(yaw_ref) == 0:
+        return None
+    e = np.angle(np.exp(1j * (yaw_of(np.asarray(q, dtype=float)) - np.asarray(yaw_ref, dtype=float))))
+    return _f(np.percentile(np.abs(e), 95))
 
 
 def tracking_metrics(t: np.ndarray, err: np.ndarray, thrust: np.ndarray, torque: np.ndarray,

@@ -46,6 +46,7 @@ class Verdict:
 
     ready: bool | None
     why: str
+    key: tuple = ()  # what is wrong, without the numbers (a change of it is worth telling the user)
 
 
 class EstimatorHealth:
@@ -106,11 +107,13 @@ class EstimatorHealth:
     def verdict(self, now: float) -> Verdict:
         if self.source is None:
             return Verdict(None, "the autopilot sends neither ESTIMATOR_STATUS nor EKF_STATUS_REPORT")
+        key = (self.flags, self.quality is not None and self.quality < 0,
+               self.pos_var_m2 is not None and not self.pos_var_m2 <= self.max_pos_var_m2)
         if self._good_since is None:
-            return Verdict(False, f"{self.source} flags {self.flags:#x}: {self._why}")
+            return Verdict(False, f"{self.source} flags {self.flags:#x}: {self._why}", key)
         held = now - self._good_since
         if held < self.hold_s:
-            return Verdict(False, f"{self.source} good for {held:.1f} s of {self.hold_s:g} s")
+            return Verdict(False, f"{self.source} good for {held:.1f} s of {self.hold_s:g} s", key + ("hold",))
         var = f", horizontal variance {self.pos_var_m2:.3g} m^2" if self.pos_var_m2 is not None else ""
         return Verdict(True, f"{self.source} flags {self.flags:#x}{var}, good for {held:.1f} s")
 

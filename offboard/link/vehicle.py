@@ -29,6 +29,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from offboard.control.thrust_model import ThrustModel
 from offboard.link.convert import StateAssembler, attitude_target
 from offboard.link.estimator import EstimatorHealth, FrameResetDetector
+from offboard.link.position_target import position_target
 from offboard.link.profiles import (
     MAV_AUTOPILOT_INVALID, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_SET_MESSAGE_INTERVAL,
     MAV_MODE_FLAG_SAFETY_ARMED, AutopilotProfile, profile_for_autopilot,
@@ -236,7 +237,7 @@ class MavlinkVehicle(VehicleEvents):
             self.estimator.on_odometry(int(msg.quality), msg.pose_covariance, t_rx)
         r = self.frame_resets.update(st.t, st.p, st.v, int(msg.reset_counter) if odo else None)
         if r is not None:
-            log.warning("local frame reset at t=%.3f s: %s, jump %s m", r.t, r.why, r.delta.round(3).tolist())
+            log.info("local frame reset at t=%.3f s: %s, jump %s m", r.t, r.why, r.delta.round(3).tolist())
             if self.on_frame_reset is not None:
                 self.on_frame_reset(r)
 
@@ -300,6 +301,12 @@ class MavlinkVehicle(VehicleEvents):
         """SET_ATTITUDE_TARGET body rates [rad/s] + thrust [N] (normalized by `thrust_model`)."""
         msg = attitude_target(rates, thrust_n, thrust_model, time_boot_ms=self.time_boot_ms(),
                               target_system=self.target_system or 0, target_component=self.target_component)
+        return self.conn.send(msg)
+
+    def send_position_target(self, ref) -> bool:
+        """SET_POSITION_TARGET_LOCAL_NED of a reference sample (the autopilot-position baseline)."""
+        msg = position_target(ref, time_boot_ms=self.time_boot_ms(), target_system=self.target_system or 0,
+                              target_component=self.target_component)
         return self.conn.send(msg)
 
     def send_heartbeat(self) -> None:

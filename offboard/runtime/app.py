@@ -36,7 +36,8 @@ from offboard.control.base import (REC_F, REC_IHAT, REC_MHAT, REC_QD, REC_QERR, 
 from offboard.control.registry import make_controller
 from offboard.link.profiles import PROFILES
 from offboard.link.vehicle import MavlinkVehicle, rtt_summary
-from offboard.metrics import tracking_metrics
+from offboard.control.autopilot_position import BASELINES, make_baseline
+from offboard.metrics import heading_error_p95, tracking_metrics
 from offboard.report.meta import setup_meta
 from offboard.runtime import loop as L
 from offboard.runtime.loop import ControlLoop
@@ -145,7 +146,10 @@ def load_fly_scenario(opts: FlyOptions):
     if opts.backend == "mavsdk" and (opts.lockstep or (opts.connect is None and opts.personality != "px4")):
         raise ConfigError("the MAVSDK backend flies PX4 in real time only (no --lockstep, no ArduPilot)")
     sc = load_scenario(_resolve(opts.config))
-    if opts.controller is not None:
+    if opts.controller in BASELINES:  # the autopilot's own position controller (autopilot_position.py)
+        if opts.backend == "mavsdk":
+            raise ConfigError(f"--controller {opts.controller}: the MAVSDK backend sends no position targets here")
+    elif opts.controller is not None:
         sc = sc.with_overrides(controller=opts.controller)
     if opts.rate_hz is not None:
         if not 10.0 <= opts.rate_hz <= 2000.0:
@@ -259,7 +263,10 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
     from sitl_mock.tlog import TlogWriter
 
     tlog = TlogWriter(run_dir / "flight.tlog")
-    ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
+    if opts.controller in BASELINES:
+        ctl = make_baseline(opts.controller, sc.setup)
+    else:
+        ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
     warm_up_controller(ctl)
     tm = sc.thrust_model
     limits = command_limits(sc.setup.limits, tm, stale_s=opts.stale_ms * 1e-3, fence_radius_m=opts.fence_radius_m,
@@ -310,7 +317,7 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
             say(f"warning: cannot use SCHED_FIFO ({exc}); running at normal priority")
     stop = asyncio.Event()
     wall0 = time.perf_counter()
-    say(f"offboard fly: {sc.name} / {sc.controller} at {rate:g} Hz, mission {mission.name} ({mission.duration_s:g} s), "
+    say(f"offboard fly: {sc.name} / {_controller_name(sc, opts)} at {rate:g} Hz, mission {mission.name} ({mission.duration_s:g} s), "
         f"link {url}, run folder {run_dir}")
     for it in mission.skipped:
         say(f"mission {mission.name}: item {it.index} (MAV_CMD {it.command}) not flown: {it.reason}")
@@ -448,10 +455,13 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
         flags = flog["flags"][sel]
         satfrac = {k: float(np.mean(flags[:, i] > 0.5)) for i, k in enumerate(("thrust", "tilt", "rate", "torque"))}
         max_e = float(np.max(err))
+        m["heading_error_p95_rad"] = heading_error_p95(flog["q"][sel], flog["yaw_ref"][sel])
+        m["rate_limit_active_fraction"] = satfrac["rate"]
     else:
         m = {"settling_time_s": None, "max_error_after_settle_m": None, "rmse_last_half_m": None,
              "error_at_s": {"5": None, "10": None, "20": None}, "thrust_n": None, "torque_nm": None}
         m_hat, i_hat, satfrac, max_e, flown = None, None, None, None, 0.0
+        m["heading_error_p95_rad"] = m["rate_limit_active_fraction"] = None
     all_err = np.linalg.norm(flog["e"], axis=1) if len(flog["t"]) else np.zeros(0)
     mock = opts.connect is None
     st = vehicle.stats
@@ -461,8 +471,8 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
         "scenario": sc.name,
         "config": str(sc.source),  # for `offboard replay` of this run
         "mission": mission.name,
-        "controller": sc.controller,
-        "output": sc.setup.output,
+        "controller": _controller_name(sc, opts),
+        "output": "position_target" if opts.controller in BASELINES else sc.setup.output,
         "disturbance": sc.disturbance,
         **m,
         "mass_estimate": m_hat,
@@ -505,6 +515,10 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
     return metrics
 
 
+def _controller_name(sc, opts: FlyOptions) -> str:
+    return opts.controller if opts.controller in BASELINES else sc.controller
+
+
 def _json_default(x):
     if isinstance(x, (np.floating, np.integer)):
         return x.item()
@@ -544,6 +558,7 @@ def print_summary(m: dict, out=sys.stdout) -> None:
          else "never"),
         ("max |e| after settling", _fmt(m["max_error_after_settle_m"], "m", 4)),
         ("RMS |e|, last half", _fmt(m["rmse_last_half_m"], "m", 4)),
+        ("heading error p95", _fmt(m.get("heading_error_p95_rad"), "rad", 3)),
         ("max |e| mission / whole flight", f"{_fmt(f['max_error_mission_m'], '', 4)} / "
                                            f"{_fmt(f['max_error_whole_flight_m'], 'm', 4)}"),
         ("mass estimate (true)", f"{_fmt(m['mass_estimate'], 'kg')}{true_m}"),

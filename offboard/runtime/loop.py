@@ -186,6 +186,10 @@ class ControlLoop:
         self._last_tick = None
         self._flew = False  # once flown, a stale state is reported in any mode
         self._hover_n = controller.setup.nominal_mass_kg * controller.setup.gravity_m_s2
+        # the autopilot's own position controller flies (offboard/control/autopilot_position.py): FLY and HOLD
+        # send the reference as a position target instead of rates + thrust
+        self._targets = bool(getattr(controller, "sends_position_target", False))
+        self.last_target = None
 
     # -- what to send (called by the flight sequence) -----------------------------------------------------
     def now(self) -> float:
@@ -333,7 +337,11 @@ class ControlLoop:
         elif self.mode == IDLE:  # needs no state
             sent = self._send(np.zeros(3), 0.0)
         elif self.mode == HOLD:
-            sent = self._send(np.zeros(3), self.last_thrust_n)
+            if self._targets:  # hover at the last target (None: an empty target, the lockstep answer)
+                last = self.last_target
+                sent = self._send_target(None if last is None else Reference.hover(last.p, last.yaw))
+            else:
+                sent = self._send(np.zeros(3), self.last_thrust_n)
         elif self.mode == KEEPALIVE and self.lockstep:
             sent = self._send(self.last_rates, self.last_thrust_n)
         if sent:
@@ -348,6 +356,13 @@ class ControlLoop:
         self.last_thrust_n = float(thrust_n)
         try:
             return bool(self.vehicle.send_setpoint(self.last_rates, self.last_thrust_n, self.thrust_model))
+        except ValueError:
+            return False
+
+    def _send_target(self, ref) -> bool:
+        self.last_target = ref
+        try:
+            return bool(self.vehicle.send_position_target(ref))
         except ValueError:
             return False
 
@@ -368,7 +383,7 @@ class ControlLoop:
         st = self.stats
         st.clamped += clamped
         st.replaced += replaced
-        sent = self._send(r, thrust)
+        sent = self._send_target(ref) if self._targets else self._send(r, thrust)
         # the true tracking error: the state against the reference at the state's own time
         if self.lockstep and self.predict_s == 0.0:
             e_true = np.asarray(rec[REC_E], dtype=float)

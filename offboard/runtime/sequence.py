@@ -55,6 +55,7 @@ GPS_GLOBAL_ORIGIN = 49
 EXTENDED_SYS_STATE = 245
 HOME_POSITION = 242
 MAV_CMD_REQUEST_MESSAGE = 512
+MAV_CMD_NAV_TAKEOFF = 22
 
 
 class SequenceError(Exception):
@@ -247,6 +248,10 @@ class FlightSequence:
                                 "(is it running, and does it send to this address?)")
         if v.profile is None:
             raise SequenceError(f"autopilot type {v.heartbeat.autopilot} is neither PX4 (12) nor ArduPilot (3)")
+        b = self._baseline
+        if b is not None and b.autopilot != v.profile.name:
+            raise SequenceError(f"--controller {b.name} is {b.autopilot}'s own position controller, but this "
+                                f"autopilot is {v.profile.name}: use --controller {v.profile.name}")
         self.say(f"connected to {v.profile.name} (system {v.target_system}, component {v.target_component}), "
                  f"mode {v.mode}, {'armed' if v.armed else 'disarmed'}")
 
@@ -325,10 +330,47 @@ class FlightSequence:
                 raise SequenceError(f"no valid, converged estimate within {self.opt.estimate_wait_s:g} s: {what}")
             if vd.ready is not None or v.state is None:
                 why = vd.why + ("" if v.state is not None else "; no local position yet")
-                if waited - last_say >= self.opt.estimate_report_s or (why != last_why and waited - last_say >= 1.0):
+                key = (vd.key, v.state is None)
+                if waited - last_say >= self.opt.estimate_report_s or (key != last_why and waited - last_say >= 1.0):
                     self.say(f"waiting for a valid, converged estimate ({waited:.0f} s): {why}")
-                    last_say, last_why = waited, why
+                    last_say, last_why = waited, key
             await v.changed(0.1)
+
+    @property
+    def _baseline(self):
+        """The autopilot-position baseline flying (offboard/control/autopilot_position.py), or None."""
+        ctl = getattr(self.loop, "controller", None)
+        return ctl if getattr(ctl, "sends_position_target", False) else None
+
+    async def _takeoff_command(self) -> float | None:
+        """ArduCopter GUIDED keeps a landed vehicle on the ground under position targets: take off with
+        MAV_CMD_NAV_TAKEOFF to the plan's climb height (no setpoints meanwhile), then the plan goes on from the
+        end of its climb.  Returns that plan time [s], or None when there is nothing to climb."""
+        climb = self.plan.segment("climb")
+        if climb is None or self._airborne_start:
+            return None
+        v = self.vehicle
+        top = self.plan.sample(climb.start + climb.duration).p
+        height = float(self.home[2] - top[2])
+        if self.opt.lockstep:  # the bundled mock waits for an answer to every state: an empty position target
+            self.loop.last_target = None
+            self.loop.hold()
+        else:  # no setpoint at all while the autopilot takes off (a target now could keep it on the ground)
+            self.loop.silent()
+        mark = len(v.statustexts)
+        try:
+            res = await v.command(MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, math.nan, 0.0, 0.0, height)
+        except LinkTimeout:
+            res = None
+        if res != ACCEPTED:
+            raise SequenceError(f"MAV_CMD_NAV_TAKEOFF to {height:.1f} m: "
+                                f"{'no COMMAND_ACK' if res is None else v.result_name(res)}{self._last_text(mark)}")
+        self.say(f"take-off by the autopilot (MAV_CMD_NAV_TAKEOFF, {height:.1f} m)")
+        ok = await self._wait(lambda: v.state is not None and self.home[2] - v.state.p[2] >= height - 0.15,
+                              climb.duration + 15.0)
+        if not ok:
+            raise SequenceError(f"the take-off did not reach {height:.1f} m within {climb.duration + 15.0:.0f} s")
+        return climb.start + climb.duration
 
     def _on_ground(self) -> bool:
         v = self.vehicle
@@ -363,7 +405,10 @@ class FlightSequence:
         self.say(f"plan: {segs} (total {self.plan.duration:.1f} s); home {np.round(home, 2).tolist()}, "
                  f"{'on the ground' if on_ground else 'airborne'} (re-anchored at the state at arming)")
         p = v.profile
-        if p.thrust_param == "GUID_OPTIONS":
+        if self._baseline is not None:
+            self.say(f"the {p.name} position controller flies the plan (SET_POSITION_TARGET_LOCAL_NED: position, "
+                     "velocity, acceleration, yaw): the baseline")
+        elif p.thrust_param == "GUID_OPTIONS":
             await self._check_guid_options()
 
     async def _check_guid_options(self) -> None:
@@ -486,7 +531,9 @@ class FlightSequence:
     async def _fly(self) -> None:
         self._enter("fly")
         v, loop, plan = self.vehicle, self.loop, self.plan
-        self.plan_id = loop.fly(plan, reset=True)
+        t_skip = await self._takeoff_command() if self._baseline is not None and self._baseline.takeoff_command \
+            else None
+        self.plan_id = loop.fly(plan, reset=True, t0=None if t_skip is None else loop.now() - t_skip)
         self.t_plan_start = loop.t0
         self.say(f"flying the plan ({plan.duration:.1f} s)")
         mode = self._control_mode()
