@@ -31,8 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from offboard.config import ConfigError
-from offboard.control.base import (REC_F, REC_IHAT, REC_MHAT, REC_QD, REC_QERR, REC_RATES, REC_S,
-                                   REC_THRUST, REC_THRUST_SAT, REC_TORQUE_SAT, REC_X)
+from offboard.control.base import REC_FIELDS
 from offboard.control.registry import make_controller
 from offboard.link.profiles import PROFILES
 from offboard.link.vehicle import MavlinkVehicle, rtt_summary
@@ -87,6 +86,8 @@ class FlyOptions:
     mock_airborne: bool = False  # bundled mock: start in the air at the scenario's initial state
     mock_kw: dict = field(default_factory=dict)  # bundled mock: more ServerConfig fields (faults, params)
     mock_in_thread: bool | None = None  # None: thread in lockstep, subprocess in real time
+    from_vehicle: bool = False  # set the scenario up from the autopilot's parameters (offboard/setup), not config
+    mass_kg: float | None = None  # the mass guess for from_vehicle [kg] (None: assumed, wide bounds)
 
 
 # =================================================================================================
@@ -140,11 +141,47 @@ def _resolve(path: str) -> Path:
     return q if q.is_file() else p
 
 
+def check_from_vehicle(opts: FlyOptions) -> None:
+    """The options a set-up-from-the-vehicle flight needs (ConfigError naming the option otherwise)."""
+    if opts.mass_kg is not None and not opts.from_vehicle:
+        raise ConfigError("--mass-kg is the mass guess for setting up from the vehicle (--connect without "
+                          "--config); with a --config the scenario's controller.nominal.mass_kg is used")
+    if not opts.from_vehicle:
+        return
+    if opts.connect is None:
+        raise ConfigError("setting up from the vehicle needs --connect URL (the bundled mock flies a --config)")
+    if opts.backend != "pymavlink":
+        raise ConfigError("setting up from the vehicle reads its parameters over the pymavlink backend; with "
+                          "--backend mavsdk give a --config (e.g. one written by `offboard setup`)")
+    if opts.mass_kg is not None and not (math.isfinite(opts.mass_kg) and opts.mass_kg > 0):
+        raise ConfigError(f"--mass-kg must be > 0, got {opts.mass_kg}")
+
+
+async def setup_scenario(vehicle, opts: FlyOptions, run_dir: Path, say):
+    """The scenario set up from the vehicle's parameters (offboard/setup), written to ``run_dir/setup.yaml``
+    (what ``offboard replay`` and ``fly --config`` reuse); what was read and assumed is said."""
+    from offboard.setup import design, summary_lines, write_design
+    from offboard.setup.read import SetupError, params_from_vehicle
+
+    say(f"setting up from the vehicle: reading its parameters on {vehicle.url}")
+    try:
+        autopilot, params = await params_from_vehicle(vehicle)
+        d = design(autopilot, params, mass_kg=opts.mass_kg)
+    except (SetupError, ValueError) as exc:
+        raise ConfigError(f"cannot set up from the vehicle: {exc}") from None
+    path = write_design(d, run_dir / "setup.yaml", source=vehicle.url)
+    for line in summary_lines(d):
+        say(line)
+    say(f"scenario written to {path} (fly it again with --config {path})")
+    return load_fly_scenario(replace(opts, config=str(path)))
+
+
 def load_fly_scenario(opts: FlyOptions):
     if opts.backend not in ("pymavlink", "mavsdk"):
         raise ConfigError(f"--backend must be pymavlink or mavsdk, got {opts.backend!r}")
     if opts.backend == "mavsdk" and (opts.lockstep or (opts.connect is None and opts.personality != "px4")):
         raise ConfigError("the MAVSDK backend flies PX4 in real time only (no --lockstep, no ArduPilot)")
+    check_from_vehicle(opts)
     sc = load_scenario(_resolve(opts.config))
     if opts.controller in BASELINES:  # the autopilot's own position controller (autopilot_position.py)
         if opts.backend == "mavsdk":
@@ -239,9 +276,10 @@ def warm_up_controller(ctl) -> None:
 
 
 async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightResult:
-    sc = load_fly_scenario(opts)
-    mission = load_mission(opts.mission, sc, opts.duration_s)
-    rate = sc.setup.rate_hz
+    check_from_vehicle(opts)
+    sc = None if opts.from_vehicle else load_fly_scenario(opts)
+    if sc is not None:
+        load_mission(opts.mission, sc, opts.duration_s)  # a broken mission fails before anything is created
     run_dir = Path(opts.run_dir) if opts.run_dir else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=True)
     events_f = open(run_dir / "events.log", "w")
@@ -252,6 +290,27 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
         events_f.flush()
         prog.message(text)
 
+    def statustext(st):
+        say(f"autopilot {st}")
+
+    from flightdata.tlog import TlogWriter
+
+    tlog = TlogWriter(run_dir / "flight.tlog")
+    vehicle = None
+    if opts.from_vehicle:  # set up from the vehicle: the link opens first, the scenario follows from its parameters
+        vehicle = MavlinkVehicle(opts.connect, tlog=tlog, on_statustext=statustext)
+        await vehicle.open()
+        try:
+            sc = await setup_scenario(vehicle, opts, run_dir, say)
+        except BaseException:
+            await vehicle.close()
+            tlog.close()
+            events_f.close()
+            prog.close()
+            raise
+    mission = load_mission(opts.mission, sc, opts.duration_s)
+    rate = sc.setup.rate_hz
+
     own_mock = None
     url = opts.connect
     if url is None:
@@ -260,9 +319,6 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
             say(f"starting the bundled mock ({opts.personality}, {'lockstep' if opts.lockstep else 'real time'})")
             own_mock = start_bundled_mock(opts, sc, rate, run_dir)
         url = own_mock.url
-    from sitl_mock.tlog import TlogWriter
-
-    tlog = TlogWriter(run_dir / "flight.tlog")
     if opts.controller in BASELINES:
         ctl = make_baseline(opts.controller, sc.setup)
     else:
@@ -273,10 +329,9 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
                             ceiling_m=opts.ceiling_m)
     profile = PROFILES[opts.personality] if url is not None and opts.connect is None else None
 
-    def statustext(st):
-        say(f"autopilot {st}")
-
-    if opts.backend == "mavsdk":
+    if vehicle is not None:
+        pass  # opened above to read its parameters
+    elif opts.backend == "mavsdk":
         from offboard.link.mavsdk_backend import MavsdkVehicle
 
         vehicle = MavsdkVehicle(url, on_statustext=statustext)
@@ -328,7 +383,8 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
             f"offboard flies it to the start of the final descent ({mission.duration_s:.1f} s), the autopilot lands")
     tasks = []
     try:
-        await vehicle.open()
+        if not opts.from_vehicle:
+            await vehicle.open()
         tasks = [asyncio.ensure_future(loop.run(stop)), asyncio.ensure_future(vehicle.run_services(stop))]
 
         async def progress():
@@ -420,9 +476,7 @@ def flight_log(loop: ControlLoop, seq: FlightSequence) -> dict:
         "t": a[:, L.COL_T], "plan": a[:, L.COL_PLAN], "t_plan": a[:, L.COL_TPLAN], "segment": a[:, L.COL_SEG],
         "p": a[:, 3:6], "v": a[:, 6:9], "q": a[:, 9:13], "w": a[:, 13:16],
         "p_ref": a[:, L.COL_PREF], "yaw_ref": a[:, L.COL_YAWREF], "e": a[:, L.COL_ETRUE],
-        "S": rec[:, REC_S], "X": rec[:, REC_X], "q_err": rec[:, REC_QERR], "q_d": rec[:, REC_QD],
-        "F": rec[:, REC_F], "m_hat": rec[:, REC_MHAT], "I_hat": rec[:, REC_IHAT], "thrust_n": rec[:, REC_THRUST],
-        "rates_cmd": rec[:, REC_RATES], "flags": rec[:, REC_THRUST_SAT:REC_TORQUE_SAT + 1],
+        **{name: rec[:, sl] for name, sl in REC_FIELDS.items()},  # offboard/control/base.py
         "u_thrust": a[:, L.COL_U], "state_age": a[:, L.COL_AGE], "latency": a[:, L.COL_LAT],
         "ref_used": a[:, L.COL_REFUSED], "t_state": a[:, L.COL_TSTATE], "tx_seq": a[:, L.COL_TXSEQ],
     }
