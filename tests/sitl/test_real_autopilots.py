@@ -44,6 +44,8 @@ FIGURES = ("rmse_last_half_m", "max_error_after_settle_m", "settling_time_s", "h
 
 
 def _fly(sitl, run_dir: Path, **kw) -> dict:
+    """``offboard fly --connect URL [options]`` as the CLI builds it: no --config means set up from the vehicle."""
+    kw.setdefault("from_vehicle", "config" not in kw)
     res = fly(FlyOptions(connect=sitl.url, mission=kw.pop("mission", FIRST_FLIGHT), run_dir=str(run_dir),
                          plots=True, progress=False, **kw))
     m = res.metrics
@@ -73,10 +75,11 @@ def _table(title: str, cols: dict) -> str:
     def fmt(v):
         return "n/a" if v is None else (f"{v:.4f}" if isinstance(v, float) else str(v))
 
-    lines = [title, "  " + f"{'':<28}" + "".join(f"{name:>18}" for name in cols)]
+    w = max(14, *(len(n) + 2 for n in cols))
+    lines = [title, "  " + f"{'':<28}" + "".join(f"{name:>{w}}" for name in cols)]
     for k in FIGURES:
-        lines.append("  " + f"{k:<28}" + "".join(f"{fmt(m.get(k)):>18}" for m in cols.values()))
-    lines.append("  " + f"{'run folder':<28}" + "".join(f"  {m['_run_dir']}" for m in cols.values()))
+        lines.append("  " + f"{k:<28}" + "".join(f"{fmt(m.get(k)):>{w}}" for m in cols.values()))
+    lines += [f"  run folder {name}: {m['_run_dir']}" for name, m in cols.items()]
     return "\n".join(lines)
 
 
