@@ -24,6 +24,8 @@ from real_sitl import skip_reason
 
 from offboard.runtime.app import FlyOptions, fly
 
+from _figures import comparison_figure
+
 ROOT = Path(__file__).resolve().parents[2]
 FIRST_FLIGHT = str(ROOT / "configs/missions/first_flight.yaml")
 QGC_PLAN = str(ROOT / "tests/e2e/data/short_survey.plan")
@@ -83,8 +85,12 @@ def _table(title: str, cols: dict) -> str:
     return "\n".join(lines)
 
 
-def _report(capsys, text: str, path: Path, cols: dict) -> None:
+def _report(capsys, text: str, path: Path, cols: dict, figure: tuple | None = None) -> None:
+    """Print the figures side by side, keep them as JSON, and draw (title, {label: metrics}) into a PNG."""
     path.write_text(json.dumps({k: {f: m.get(f) for f in FIGURES} for k, m in cols.items()}, indent=1))
+    if figure is not None:
+        png = comparison_figure(figure[0], figure[1], path.with_suffix(".png"))
+        text += f"\n  figure: {png}"
     with capsys.disabled():
         print("\n" + text, flush=True)
 
@@ -128,8 +134,10 @@ def test_px4_own_position_controller_flies_the_same_plan_and_hands_back(px4_flig
 def test_px4_asmc_meets_the_must_show_and_is_no_worse_than_px4s_own(px4_flights, capsys, tmp_path):
     a, p = px4_flights["asmc"], px4_flights["px4"]
     _report(capsys, _table("real PX4 SIH, default first flight: ASMC vs PX4's position controller",
-                           {"ASMC (offboard)": a, "PX4 (--controller px4)": p}), tmp_path / "px4.json",
-            {"asmc": a, "px4": p})
+                           {"ASMC (offboard)": a, "PX4 (--controller px4)": p}), tmp_path / "real_px4_tracking.json",
+            {"asmc": a, "px4": p},
+            ("Real PX4 v1.15 SIH, first flight (no config): ASMC vs PX4's position controller",
+             {"ASMC": a, "PX4 position controller": p}))
     missed = _within(a, "px4")
     assert not missed, missed
     assert a["rmse_last_half_m"] <= p["rmse_last_half_m"], (a["rmse_last_half_m"], p["rmse_last_half_m"])
@@ -158,6 +166,8 @@ def test_arducopter_meets_the_must_show_beside_its_own_position_controller(arduc
     _report(capsys, _table("real ArduCopter SITL: ASMC (first flight, QGC plan) vs ArduCopter's GUIDED position "
                            "controller (first flight)",
                            {"ASMC first": f["asmc"], "ASMC .plan": f["plan"], "GUIDED pos": f["ardupilot"]}),
-            tmp_path / "arducopter.json", f)
+            tmp_path / "real_arducopter_tracking.json", f,
+            ("Real ArduCopter SITL, first flight: ASMC vs ArduCopter's GUIDED position controller",
+             {"ASMC": f["asmc"], "GUIDED position controller": f["ardupilot"]}))
     missed = {k: _within(f[k], "ardupilot") for k in ("asmc", "plan")}
     assert not any(missed.values()), missed
