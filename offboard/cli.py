@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from offboard.config import ConfigError
@@ -92,7 +93,7 @@ def print_mission_notes(mf, out=None) -> None:
 
 
 def cmd_fly(args) -> int:
-    from offboard.runtime.app import FlyOptions, fly, print_summary
+    from offboard.runtime.app import FlyOptions, StartupInterrupted, _process_start, fly, print_summary
 
     # --mission wins; a --config flies its own mission; with neither, the first-flight mission
     if args.mission is not None:
@@ -109,9 +110,14 @@ def cmd_fly(args) -> int:
         run_dir=args.run_dir, plots=not args.no_plots, progress=not args.quiet,
         set_guid_options=args.set_guid_options, guided_nogps=args.guided_nogps, return_home=not args.no_return,
         spin_ms=args.spin_ms, rt_priority=args.rt_priority, predict_ms=args.predict_ms, stale_ms=args.stale_ms, fence_radius_m=args.fence_radius, ceiling_m=args.ceiling,
-        seed=args.seed)
+        seed=args.seed, t_start=_process_start())
     out = sys.stderr if args.json else sys.stdout
-    res = fly(opts, out=out)
+    try:
+        res = fly(opts, out=out)
+    except StartupInterrupted as exc:
+        print(f"offboard fly: interrupted ({exc}) during start-up: nothing was flown, no run folder kept",
+              file=sys.stderr)
+        return 130
     if args.report is not None:
         from offboard.report import load_run, write_report
 
@@ -136,9 +142,57 @@ def _positive(s: str) -> float:
     return v
 
 
+def cmd_compile(args) -> int:
+    from offboard import jit
+
+    if jit.active() != "numba":
+        print("offboard compile: numba is disabled in this process (OFFBOARD_JIT=off or NUMBA_DISABLE_JIT=1)",
+              file=sys.stderr)
+        return 2
+    if jit.kernels_cached() and not args.force:
+        print("offboard compile: the numeric kernels are compiled and cached (--force compiles again)")
+        return 0
+    dt = jit.compile_all(lambda text: print(f"  {text}", flush=True))
+    print(f"offboard compile: done in {dt:.1f} s; `offboard fly` now runs the kernels compiled")
+    return 0
+
+
+# the numeric kernels' policy per command (offboard/jit.py): compiled for the heavy offline work, plain Python
+# where a first run must not wait for the compiler
+JIT_DEFAULT = {"sim": "on", "campaign": "on", "compile": "on"}
+
+
+def _version() -> str:
+    from offboard import __version__
+
+    return f"offboard {__version__} (Python {sys.version.split()[0]})"
+
+
+def _jit_arg(argv) -> tuple[str | None, str | None]:
+    """(subcommand, --jit value) from argv, before the parser (whose imports load kernel modules) is built."""
+    cmd, jit = None, None
+    it = iter(argv)
+    for a in it:
+        if a == "--jit":
+            jit = next(it, None)
+        elif a.startswith("--jit="):
+            jit = a.split("=", 1)[1]
+        elif cmd is None and not a.startswith("-"):
+            cmd = a
+    return cmd, jit
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="offboard", description=__doc__.split("\n")[0] if __doc__ else None)
+    ap.add_argument("--version", action="version", version=_version())
+    ap.add_argument("--jit", choices=("auto", "on", "off"), help="numeric kernels: numba-compiled (on), plain "
+                    "Python (off), or compiled only if already cached (auto); default: on for sim and campaign, "
+                    "auto otherwise (env OFFBOARD_JIT)")
     sub = ap.add_subparsers(dest="command", required=True)
+    cp = sub.add_parser("compile", help="compile the numeric kernels with numba now (once; cached), so that "
+                        "every later command uses them")
+    cp.add_argument("--force", action="store_true", help="compile even if the cache looks complete")
+    cp.set_defaults(func=cmd_compile)
     sp = sub.add_parser("sim", help="fly a scenario in-process (controller + bundled plant, no MAVLink)")
     sp.add_argument("--config", required=True, help="scenario YAML, e.g. configs/paper_realistic.yaml")
     sp.add_argument("--controller", choices=list(CONTROLLERS), help="override the scenario's controller")
@@ -211,9 +265,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cmd, jit_mode = _jit_arg(argv)
+    from offboard import jit
+
+    if jit_mode is not None and jit_mode in jit.MODES:
+        os.environ["OFFBOARD_JIT"] = jit_mode
+    try:
+        jit.configure(JIT_DEFAULT.get(cmd, "auto"))
+    except ValueError as exc:
+        print(f"offboard: {exc}", file=sys.stderr)
+        return 2
     args = build_parser().parse_args(argv)
     try:
+        if JIT_DEFAULT.get(args.command) == "on" and args.command != "compile":
+            jit.ensure_compiled(lambda text: print(f"offboard: {text}", file=sys.stderr, flush=True))
         return args.func(args)
+    except KeyboardInterrupt:
+        print("offboard: interrupted", file=sys.stderr)
+        return 130
     except ConfigError as exc:
         print(f"offboard: config error: {exc}", file=sys.stderr)
         return 2

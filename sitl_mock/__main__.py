@@ -274,6 +274,15 @@ def config_from_args(a, ap: argparse.ArgumentParser):
 
 
 def main(argv=None) -> int:
+    """The sitl-mock command.  Ctrl-C / SIGTERM are honoured at every moment: before the server runs (argument
+    checks, loading) Ctrl-C exits 130 at once; from then on MockServer.run handles both."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        return 130
+
+
+def _main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
     level = logging.WARNING if a.quiet else (logging.DEBUG if a.verbose >= 2 else logging.INFO)

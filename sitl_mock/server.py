@@ -1094,22 +1094,36 @@ class MockServer:
         return asyncio.run_coroutine_threadsafe(_c(), loop).result(timeout)
 
     def run(self) -> int:
-        """Blocking: serve until Ctrl-C, SIGTERM or the duration.  Returns a process exit code."""
+        """Blocking: serve until Ctrl-C, SIGTERM or the duration.  Returns a process exit code.
+
+        A signal is honoured at every moment: while the server starts (warm-up, opening the links: blocking
+        work during which an event-loop handler would not run, and ``_stop_req`` may not exist yet) it stops the
+        start at once (exit code 130 / 143); once serving, it asks for the orderly stop."""
         import signal
 
-        async def main():
-            loop = asyncio.get_running_loop()
-            task = asyncio.ensure_future(self.serve())
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                try:
-                    loop.add_signal_handler(sig, lambda: self._stop_req and self._stop_req.set())
-                except (NotImplementedError, RuntimeError):
-                    pass
-            await task
+        def on_signal(signum, frame):
+            loop, ev = self._loop, self._stop_req
+            if self._running and loop is not None and ev is not None and not loop.is_closed():
+                loop.call_soon_threadsafe(ev.set)
+            else:
+                raise _StartInterrupted(signum)
+
+        old = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                old[sig] = signal.signal(sig, on_signal)
+            except (ValueError, OSError):  # not the main thread
+                pass
         try:
-            asyncio.run(main())
+            asyncio.run(self.serve())
+        except _StartInterrupted as e:
+            self._close_links()
+            return 128 + e.signum
         except KeyboardInterrupt:
             pass
+        finally:
+            for sig, h in old.items():
+                signal.signal(sig, h)
         return 0
 
     def __enter__(self) -> "MockServer":
@@ -1117,6 +1131,14 @@ class MockServer:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+class _StartInterrupted(KeyboardInterrupt):
+    """SIGINT / SIGTERM while the server was still starting (MockServer.run)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = int(signum)
 
 
 def _resolve(fut: asyncio.Future, value) -> None:

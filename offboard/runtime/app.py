@@ -21,8 +21,10 @@ import json
 import logging
 import math
 import os
+import shutil
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field, replace
 from datetime import datetime
@@ -86,6 +88,7 @@ class FlyOptions:
     mock_airborne: bool = False  # bundled mock: start in the air at the scenario's initial state
     mock_kw: dict = field(default_factory=dict)  # bundled mock: more ServerConfig fields (faults, params)
     mock_in_thread: bool | None = None  # None: thread in lockstep, subprocess in real time
+    t_start: float | None = None  # time.monotonic() when the command started (fly.startup_s); None: fly() entry
 
 
 # =================================================================================================
@@ -215,15 +218,41 @@ class Progress:
             self._open = False
 
 
+_WAITING = {
+    "connect": "waiting for the autopilot's HEARTBEAT",
+    "configure": "waiting for the vehicle state",
+    "preflight": "waiting for the autopilot's home and landed state",
+    "prestream": "streaming setpoints before taking control",
+    "mode": "waiting for the mode change (HEARTBEAT)",
+    "arm": "waiting for the arming (HEARTBEAT)",
+    "handback": "waiting for the autopilot to take over",
+    "landing": "the autopilot is landing: waiting for touchdown and disarm",
+    "done": "done",
+}
+
+
 def _status_line(seq: FlightSequence, loop: ControlLoop, vehicle) -> str:
+    """The live line: while the controller flies, its plan time, |e| and m_hat; otherwise what we wait for and
+    the vehicle's own height above home [m] and speed [m/s] -- never a frozen or NaN value."""
+    mode = vehicle.mode or "no mode yet"
+    arm = "armed" if vehicle.armed else "disarmed"
     phase = seq.phase
-    if phase == "fly" or (phase in ("failsafe", "abort", "handback") and loop.mode == L.FLY):
-        phase = f"{phase}:{loop.segment}" if phase != "fly" else loop.segment
-    e = loop.last_error_m
-    t = loop.last_t_plan
-    mode = vehicle.mode or "?"
-    return (f"{phase:<16} t {t:6.1f} s  |e| {e if math.isfinite(e) else float('nan'):6.3f} m  "
-            f"m_hat {loop.m_hat:5.2f} kg  {mode} {'armed' if vehicle.armed else 'disarmed'}")
+    e, t = loop.last_error_m, loop.last_t_plan
+    if loop.mode == L.FLY and math.isfinite(e) and math.isfinite(t):
+        what = loop.segment if phase == "fly" else f"{phase}:{loop.segment}"
+        return f"{what:<16} t {t:6.1f} s  |e| {e:6.3f} m  m_hat {loop.m_hat:5.2f} kg  {mode} {arm}"
+    st = vehicle.state
+    wait = _WAITING.get(phase, phase)
+    if phase == "connect":
+        wait += f" on {vehicle.url}"
+    if st is None:
+        return f"{phase:<16} {wait}"
+    home = seq.home if seq.home is not None else (vehicle.home if getattr(vehicle, "home", None) is not None
+                                                  else None)
+    z0 = float(home[2]) if home is not None else 0.0
+    h = z0 - float(st.p[2])
+    return (f"{phase:<16} {wait}  (height {h:5.2f} m, speed {float(np.linalg.norm(st.v)):4.2f} m/s, "
+            f"{mode} {arm})")
 
 
 def warm_up_controller(ctl) -> None:
@@ -234,12 +263,140 @@ def warm_up_controller(ctl) -> None:
     ctl.reset(st)
 
 
+class StartupInterrupted(KeyboardInterrupt):
+    """SIGINT / SIGTERM before the flight sequence runs: nothing was flown, nothing to hand back."""
+
+
+class _Signals:
+    """SIGINT / SIGTERM at every moment of ``offboard fly``.
+
+    Before the flight sequence runs (loading, starting the mock, warming up: blocking work the event loop cannot
+    interrupt) a signal raises :class:`StartupInterrupted` at once; from then on it asks the sequence for the
+    controlled hand-back (``FlightSequence.request_abort``; a second one: hand back without waiting).  Python
+    handlers run in the main thread only: elsewhere (a test calling fly() from a thread) nothing is installed."""
+
+    def __init__(self):
+        self.aio = None
+        self.seq = None
+        self.received: str | None = None
+        self._old: dict = {}
+
+    def install(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._on)
+            except (ValueError, OSError):
+                pass
+
+    def flying(self, seq, aio) -> None:
+        self.seq, self.aio = seq, aio
+
+    def _on(self, signum, frame) -> None:
+        name = signal.Signals(signum).name
+        if self.seq is not None and self.aio is not None:
+            self.aio.call_soon_threadsafe(self.seq.request_abort, name)
+            return
+        self.received = name
+        raise StartupInterrupted(name)
+
+    def restore(self) -> None:
+        for sig, h in self._old.items():
+            try:
+                signal.signal(sig, h)
+            except (ValueError, OSError):
+                pass
+        self._old.clear()
+
+
+def _process_start() -> float:
+    """time.monotonic() at which this process started (Linux: /proc, 10 ms resolution), else now."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = float(f.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+        age = uptime - start_ticks / os.sysconf("SC_CLK_TCK")
+        if 0.0 <= age < 3600.0:
+            return time.monotonic() - age
+    except (OSError, ValueError, IndexError):
+        pass
+    return time.monotonic()
+
+
+def _make_run_dir(run_dir: Path) -> bool:
+    """Create the run folder; True if this run created it (then a failed start removes it again)."""
+    existed = run_dir.exists()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    return not existed
+
+
+_RUN_FILES = ("events.log", "flight.tlog", "mock.log", "controller.csv", "metrics.json")
+
+
+def _remove_run_dir(run_dir: Path, created: bool) -> None:
+    """Remove what a run that flew nothing wrote: the folder if it made it, else only its own files."""
+    if created:
+        shutil.rmtree(run_dir, ignore_errors=True)
+        return
+    for name in _RUN_FILES:
+        try:
+            (run_dir / name).unlink()
+        except OSError:
+            pass
+
+
+def _failed_start(own_mock, tlog, events_f, run_dir: Path, created: bool) -> None:
+    """Clean up after a start that did not reach the flight: stop the mock we started, leave no run folder."""
+    try:
+        if own_mock is not None:
+            own_mock.stop()
+    finally:
+        if tlog is not None:
+            tlog.close()
+        events_f.close()
+        _remove_run_dir(run_dir, created)
+
+
+def _watch_first_setpoint(vehicle, out: list) -> None:
+    """Record time.monotonic() of the first setpoint the link accepted into ``out`` (fly.startup_s): the
+    backend's send_setpoint is wrapped for that one call, then the plain method is back on the hot path."""
+    plain = vehicle.send_setpoint
+
+    def first(*a, **kw):
+        ok = plain(*a, **kw)
+        if ok and not out:
+            out.append(time.monotonic())
+            try:
+                del vehicle.send_setpoint
+            except AttributeError:
+                pass
+        return ok
+
+    vehicle.send_setpoint = first
+
+
+def _numba_allowed() -> bool:
+    return os.environ.get("OFFBOARD_JIT", "auto") != "off"
+
+
 async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightResult:
+    t_start = opts.t_start if opts.t_start is not None else time.monotonic()
+    signals = _Signals()
+    signals.install()
+    try:
+        return await _fly(opts, out, mock, t_start, signals)
+    finally:
+        signals.restore()
+
+
+async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -> FlightResult:
     sc = load_fly_scenario(opts)
     mission = load_mission(opts.mission, sc, opts.duration_s)
     rate = sc.setup.rate_hz
     run_dir = Path(opts.run_dir) if opts.run_dir else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir.mkdir(parents=True, exist_ok=True)
+    created = _make_run_dir(run_dir)
     events_f = open(run_dir / "events.log", "w")
     prog = Progress(out, opts.progress)
 
@@ -248,19 +405,30 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
         events_f.flush()
         prog.message(text)
 
-    own_mock = None
-    url = opts.connect
-    if url is None:
-        own_mock = mock
-        if own_mock is None:
-            say(f"starting the bundled mock ({opts.personality}, {'lockstep' if opts.lockstep else 'real time'})")
-            own_mock = start_bundled_mock(opts, sc, rate, run_dir)
-        url = own_mock.url
-    from sitl_mock.tlog import TlogWriter
+    from offboard import jit
 
-    tlog = TlogWriter(run_dir / "flight.tlog")
-    ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
-    warm_up_controller(ctl)
+    kernels = jit.active()
+    own_mock = None
+    tlog = None
+    try:
+        say(f"numeric kernels: {'numba (compiled, cached)' if kernels == 'numba' else 'plain Python/numpy'}"
+            + ("" if kernels == "numba" or not _numba_allowed() else
+               " -- `offboard compile` once makes later runs use the compiled kernels"))
+        url = opts.connect
+        if url is None:
+            own_mock = mock
+            if own_mock is None:
+                say(f"starting the bundled mock ({opts.personality}, {'lockstep' if opts.lockstep else 'real time'})")
+                own_mock = start_bundled_mock(opts, sc, rate, run_dir, say=say)
+            url = own_mock.url
+        from sitl_mock.tlog import TlogWriter
+
+        tlog = TlogWriter(run_dir / "flight.tlog")
+        ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
+        warm_up_controller(ctl)
+    except BaseException:
+        _failed_start(own_mock if mock is None else None, tlog, events_f, run_dir, created)
+        raise
     tm = sc.thrust_model
     limits = command_limits(sc.setup.limits, tm, stale_s=opts.stale_ms * 1e-3, fence_radius_m=opts.fence_radius_m,
                             ceiling_m=opts.ceiling_m)
@@ -269,16 +437,22 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
     def statustext(st):
         say(f"autopilot {st}")
 
-    if opts.backend == "mavsdk":
-        from offboard.link.mavsdk_backend import MavsdkVehicle
+    try:
+        if opts.backend == "mavsdk":
+            from offboard.link.mavsdk_backend import MavsdkVehicle
 
-        vehicle = MavsdkVehicle(url, on_statustext=statustext)
-        say("MAVSDK backend: MAVSDK owns the link, flight.tlog stays empty")
-    else:
-        vehicle = MavlinkVehicle(url, tlog=tlog, profile=profile, on_statustext=statustext)
+            vehicle = MavsdkVehicle(url, on_statustext=statustext)
+            say("MAVSDK backend: MAVSDK owns the link, flight.tlog stays empty")
+        else:
+            vehicle = MavlinkVehicle(url, tlog=tlog, profile=profile, on_statustext=statustext)
+    except BaseException:
+        _failed_start(own_mock if mock is None else None, tlog, events_f, run_dir, created)
+        raise
     loop = ControlLoop(vehicle, ctl, tm, limits, rate_hz=rate, lockstep=opts.lockstep, spin_s=opts.spin_ms * 1e-3,
                        predict_s=opts.predict_ms * 1e-3)
     vehicle.on_state_batch = loop.on_state_batch
+    first_setpoint: list = []
+    _watch_first_setpoint(vehicle, first_setpoint)
 
     def make_plan(p_now, yaw, on_ground, home):
         traj = mission.trajectory(home)
@@ -294,14 +468,11 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
                          say=say)
     loop.on_fault = seq.on_fault
     aio = asyncio.get_running_loop()
-    installed = []
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        try:
-            aio.add_signal_handler(sig, seq.request_abort, signal.Signals(sig).name)
-            installed.append(sig)
-        except (NotImplementedError, RuntimeError, ValueError):
-            pass
-    _warm_up(ctl, make_plan, sc)
+    try:
+        _warm_up(ctl, make_plan, sc)
+    except BaseException:
+        _failed_start(own_mock if mock is None else None, tlog, events_f, run_dir, created)
+        raise
     if opts.rt_priority > 0:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(opts.rt_priority))
@@ -309,6 +480,7 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
         except (AttributeError, OSError) as exc:
             say(f"warning: cannot use SCHED_FIFO ({exc}); running at normal priority")
     stop = asyncio.Event()
+    signals.flying(seq, aio)  # from here on a signal means: hand back (the sequence runs in this event loop)
     wall0 = time.perf_counter()
     say(f"offboard fly: {sc.name} / {sc.controller} at {rate:g} Hz, mission {mission.name} ({mission.duration_s:g} s), "
         f"link {url}, run folder {run_dir}")
@@ -344,15 +516,23 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
             except Exception:  # noqa: BLE001
                 log.exception("task failed")
         prog.close()
-        for sig in installed:
-            aio.remove_signal_handler(sig)
         await vehicle.close()
         tlog.close()
         if own_mock is not None and mock is None:
             own_mock.stop()
     wall = time.perf_counter() - wall0
     flog = flight_log(loop, seq)
+    startup_s = first_setpoint[0] - t_start if first_setpoint else None
     metrics = flight_metrics(sc, mission, seq, loop, vehicle, flog, wall, opts, run_dir)
+    metrics["fly"]["startup_s"] = startup_s
+    metrics["fly"]["kernels"] = kernels
+    if not getattr(vehicle, "found", True):  # nothing answered: a failed start, not a flight -- keep no run folder
+        events_f.close()
+        _remove_run_dir(run_dir, created)
+        metrics["fly"]["run_dir"] = None
+        say_out = f"no autopilot answered: nothing was flown, run folder {run_dir} removed"
+        prog.message(say_out)
+        return FlightResult(metrics, run_dir, flog, seq, loop, own_mock)
     from offboard.runtime.csvlog import write_log_csv
 
     write_log_csv(run_dir / "controller.csv", flog)  # (a header only when the controller never flew)
@@ -386,7 +566,7 @@ def fly(opts: FlyOptions, **kw) -> FlightResult:
     return asyncio.run(fly_async(opts, **kw))
 
 
-def start_bundled_mock(opts: FlyOptions, sc, rate: float, run_dir: Path):
+def start_bundled_mock(opts: FlyOptions, sc, rate: float, run_dir: Path, say=None):
     from offboard.runtime import mock as M
 
     in_thread = opts.mock_in_thread if opts.mock_in_thread is not None else opts.lockstep
@@ -397,20 +577,26 @@ def start_bundled_mock(opts: FlyOptions, sc, rate: float, run_dir: Path):
         if opts.mock_airborne:
             kw["initial_state"] = sc.initial
         return M.start_in_thread(sc.vehicle, personality=opts.personality, lockstep=opts.lockstep, rate_hz=rate,
-                                 seed=opts.seed, log_path=run_dir / "mock.log", **kw)
+                                 seed=opts.seed, log_path=run_dir / "mock.log", say=say, **kw)
     return M.start_subprocess(_resolve(opts.config), personality=opts.personality, lockstep=opts.lockstep,
-                              rate_hz=rate, seed=opts.seed, log_path=run_dir / "mock.log")
+                              rate_hz=rate, seed=opts.seed, log_path=run_dir / "mock.log", say=say)
 
 
 # =================================================================================================
 # results
 # =================================================================================================
 def flight_log(loop: ControlLoop, seq: FlightSequence) -> dict:
-    """The per-step log as named arrays (the layout of offboard/runtime/csvlog.py)."""
+    """The per-step log as named arrays (the layout of offboard/runtime/csvlog.py).
+
+    ``t`` is flight time: seconds since the flight plan started (the same clock as ``t_plan`` of the flight
+    plan, continued through any hold plan after it); ``t_clock`` is the loop's own clock at the step (the host's
+    ``time.monotonic()`` in real time, vehicle time in lockstep), ``t_state`` the vehicle time of the state used."""
     a = loop.log_array()
     rec = a[:, L.COL_REC]
+    t_clock = a[:, L.COL_T]
+    t0 = seq.t_plan_start if seq.t_plan_start is not None else (float(t_clock[0]) if len(t_clock) else 0.0)
     out = {
-        "t": a[:, L.COL_T], "plan": a[:, L.COL_PLAN], "t_plan": a[:, L.COL_TPLAN], "segment": a[:, L.COL_SEG],
+        "t": t_clock - t0, "plan": a[:, L.COL_PLAN], "t_plan": a[:, L.COL_TPLAN], "segment": a[:, L.COL_SEG],
         "p": a[:, 3:6], "v": a[:, 6:9], "q": a[:, 9:13], "w": a[:, 13:16],
         "p_ref": a[:, L.COL_PREF], "yaw_ref": a[:, L.COL_YAWREF], "e": a[:, L.COL_ETRUE],
         "S": rec[:, REC_S], "X": rec[:, REC_X], "q_err": rec[:, REC_QERR], "q_d": rec[:, REC_QD],
@@ -418,6 +604,7 @@ def flight_log(loop: ControlLoop, seq: FlightSequence) -> dict:
         "rates_cmd": rec[:, REC_RATES], "flags": rec[:, REC_THRUST_SAT:REC_TORQUE_SAT + 1],
         "u_thrust": a[:, L.COL_U], "state_age": a[:, L.COL_AGE], "latency": a[:, L.COL_LAT],
         "ref_used": a[:, L.COL_REFUSED], "t_state": a[:, L.COL_TSTATE], "tx_seq": a[:, L.COL_TXSEQ],
+        "t_clock": t_clock,
     }
     return out
 
@@ -569,5 +756,5 @@ def print_summary(m: dict, out=sys.stdout) -> None:
         print(f"  {k:<{w}}  {v}", file=out)
 
 
-__all__ = ["FlyOptions", "FlightResult", "fly", "fly_async", "load_mission", "load_fly_scenario", "print_summary",
+__all__ = ["FlyOptions", "FlightResult", "StartupInterrupted", "fly", "fly_async", "load_mission", "load_fly_scenario", "print_summary",
            "DEFAULT_CONFIG", "DEFAULT_MISSION"]

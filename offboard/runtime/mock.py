@@ -16,10 +16,12 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import queue
 import signal
 import subprocess
 import sys
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,10 +72,23 @@ def server_config(vehicle, *, personality: str, lockstep: bool, rate_hz: float, 
                         lockstep_period_s=1.0 / rate_hz, seed=seed, status_interval_s=0, **kw)
 
 
+def _announce_compile(say, who: str) -> None:
+    from offboard import jit
+
+    if say is not None and jit.active() == "numba" and not jit.kernels_cached():
+        say(f"{who}: compiling its numeric kernels with numba (once; not counted against any start-up timeout)")
+
+
 def start_in_thread(vehicle, *, personality: str = "px4", lockstep: bool = True, rate_hz: float = 250.0,
-                    seed: int = 0, log_path: Path | None = None, **kw) -> BundledMock:
+                    seed: int = 0, log_path: Path | None = None, say=None, timeout_s: float = 15.0,
+                    **kw) -> BundledMock:
     """A MockServer in a thread of this process (kw: more ServerConfig fields, e.g. initial_state, params,
-    link_faults, vehicle_faults)."""
+    link_faults, vehicle_faults).  Its kernels are warmed up (compiled, if numba has no cache) here first, so
+    ``timeout_s`` [s] bounds only the opening of its links; ``say(text)`` announces a compile."""
+    from sitl_mock.warmup import warm_up
+
+    _announce_compile(say, "the bundled mock")
+    warm_up(vehicle, personality)
     handlers = []
     if log_path is not None:
         lg = logging.getLogger("sitl_mock")
@@ -84,15 +99,26 @@ def start_in_thread(vehicle, *, personality: str = "px4", lockstep: bool = True,
         lg.propagate = False
         handlers.append((lg, h))
     cfg = server_config(vehicle, personality=personality, lockstep=lockstep, rate_hz=rate_hz, seed=seed, **kw)
-    server = MockServer(cfg).start_in_thread()
+    try:
+        server = MockServer(cfg).start_in_thread(timeout=timeout_s)
+    except BaseException:
+        for lg, h in handlers:
+            lg.removeHandler(h)
+            h.close()
+        raise
     return BundledMock(f"udpout://127.0.0.1:{server.local_port(0)}", personality, server=server,
                        _handlers=handlers)
 
 
 def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: bool = False,
                      rate_hz: float = 250.0, seed: int = 0, log_path: Path | None = None,
-                     timeout_s: float = 60.0) -> BundledMock:
-    """The mock in a child process (its own interpreter and core); returns once it listens."""
+                     timeout_s: float = 60.0, say=None) -> BundledMock:
+    """The mock in a child process (its own interpreter and core); returns once it listens.
+
+    The child reports ``WARMUP <mode>`` before warming up its kernels and ``READY <port>`` once listening:
+    ``timeout_s`` [s] bounds each of the two waits around the warm-up, not the warm-up itself (a first numba
+    compile on a loaded machine takes a minute; its end is awaited as long as the child lives, and
+    ``say(text)`` announces it).  An exception here (Ctrl-C included) kills the child."""
     cmd = [sys.executable, "-m", "offboard.runtime.mock", str(scenario_path), "--personality", personality,
            "--rate", str(rate_hz), "--seed", str(seed)]
     if lockstep:
@@ -100,27 +126,61 @@ def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: 
     log_file = open(log_path, "w") if log_path is not None else subprocess.DEVNULL
     proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log_file, text=True,
                             start_new_session=True)  # Ctrl-C reaches the app only: it hands back, then stops us
-    port = None
-    result: list = []
+    lines: queue.Queue = queue.Queue()
 
     def read():
         for line in proc.stdout:
+            lines.put(line.strip())
             if line.startswith("READY "):
-                result.append(int(line.split()[1]))
-                return
+                break
+        lines.put(None)  # EOF or done
 
-    th = threading.Thread(target=read, daemon=True)
-    th.start()
-    th.join(timeout_s)
-    if result:
-        port = result[0]
-    if port is None:
-        proc.kill()
+    threading.Thread(target=read, daemon=True).start()
+
+    def fail(why: str):
+        if proc.poll() is None:
+            proc.kill()
         proc.wait()
         if log_file is not subprocess.DEVNULL:
             log_file.close()
         tail = Path(log_path).read_text()[-2000:] if log_path is not None else ""
-        raise RuntimeError(f"the bundled mock did not start within {timeout_s:g} s{': ' + tail if tail else ''}")
+        return RuntimeError(f"the bundled mock {why}{': ' + tail if tail else ''}")
+
+    def next_line(limit: float | None):
+        """The child's next line; None at EOF; raises queue.Empty after ``limit`` s (None: no limit)."""
+        t_end = None if limit is None else time.monotonic() + limit
+        while True:
+            wait = 0.2 if t_end is None else min(0.2, t_end - time.monotonic())
+            if wait <= 0:
+                raise queue.Empty
+            try:
+                return lines.get(timeout=wait)
+            except queue.Empty:
+                continue
+
+    try:
+        port = None
+        warming = False
+        while port is None:
+            try:
+                line = next_line(None if warming else timeout_s)
+            except queue.Empty:
+                raise fail(f"did not {'listen' if warming else 'start'} within {timeout_s:g} s") from None
+            if line is None:
+                raise fail(f"exited with code {proc.wait()} before it listened")
+            if line.startswith("WARMUP"):
+                warming = True
+                if say is not None and line.split()[1:2] == ["compile"]:
+                    say("the bundled mock: compiling its numeric kernels with numba (once; not counted against "
+                        "the start-up timeout)")
+            elif line.startswith("WARMED"):
+                warming = False
+            elif line.startswith("READY "):
+                port = int(line.split()[1])
+    except BaseException as exc:
+        if not isinstance(exc, RuntimeError):
+            fail("was stopped")
+        raise
     return BundledMock(f"udpout://127.0.0.1:{port}", personality, proc=proc,
                        log_file=log_file if log_file is not subprocess.DEVNULL else None)
 
@@ -134,24 +194,40 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from offboard.scenario import load_scenario
-
-    sc = load_scenario(args.scenario)
-    cfg = server_config(sc.vehicle, personality=args.personality, lockstep=args.lockstep, rate_hz=args.rate,
-                        seed=args.seed)
-    server = MockServer(cfg).start_in_thread()
     done = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *a: done.set())
+    serving = threading.Event()
+
+    def on_term(*a):
+        if not serving.is_set():
+            raise SystemExit(143)  # still starting: nothing to shut down but ourselves
+        done.set()
+
+    signal.signal(signal.SIGTERM, on_term)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the app decides when we stop (after its hand-back)
-    print(f"READY {server.local_port(0)}", flush=True)
 
     def watch_stdin():
         try:
             sys.stdin.read()
         finally:
             done.set()
+            if not serving.is_set():
+                os._exit(0)  # the app is gone while we were starting: never outlive it
 
     threading.Thread(target=watch_stdin, daemon=True).start()
+    from offboard import jit
+    from offboard.scenario import load_scenario
+    from sitl_mock.warmup import warm_up
+
+    sc = load_scenario(args.scenario)
+    compiling = jit.active() == "numba" and not jit.kernels_cached()
+    print(f"WARMUP {'compile' if compiling else 'cached' if jit.active() == 'numba' else 'python'}", flush=True)
+    warm_up(sc.vehicle, args.personality)
+    print("WARMED", flush=True)
+    cfg = server_config(sc.vehicle, personality=args.personality, lockstep=args.lockstep, rate_hz=args.rate,
+                        seed=args.seed)
+    server = MockServer(cfg).start_in_thread()
+    serving.set()
+    print(f"READY {server.local_port(0)}", flush=True)
     done.wait()
     server.stop()
     return 0
