@@ -18,6 +18,11 @@ The policy, chosen per process before any kernel module is imported (``configure
   announced with progress (:func:`ensure_compiled`), and the stamp is written so that it happens once.
 * ``off``: plain Python.
 
+The bundled mock in real time is the exception (offboard/runtime/mock.py): its 1 kHz physics, rate loop and
+telemetry in plain Python fall behind real time on a loaded machine (measured: a stale-state failsafe), so
+its process always runs numba (``OFFBOARD_JIT=off`` aside); its first compile is announced and not counted
+against its start-up timeout.  In lockstep it runs in our process, in our mode (timing does not matter there).
+
 ``OFFBOARD_JIT=auto|on|off`` (or ``offboard --jit``) overrides the command's default; ``NUMBA_DISABLE_JIT=1``
 set by the user is respected.  The choice is exported in ``NUMBA_DISABLE_JIT`` so that child processes (the
 bundled mock, campaign workers) run the same way.  ``offboard compile`` compiles everything ahead.
@@ -69,14 +74,21 @@ def _fingerprint() -> str:
     return h.hexdigest()
 
 
-def _caches_present() -> bool:
-    """Each kernel module has cached machine code (in-tree cache; with NUMBA_CACHE_DIR: trusted to the stamp)."""
+def caches_present(packages: tuple[str, ...] = PACKAGES) -> bool:
+    """Each kernel module of ``packages`` has a numba cache index newer than its source (in-tree cache; with
+    NUMBA_CACHE_DIR: True, the stamp decides).  A good guess of "no compile needed", not a guarantee."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return True
     for f in kernel_sources():
-        if not any((f.parent / "__pycache__").glob(f"{f.stem}.*.nbi")):
+        if f.relative_to(ROOT).parts[0] not in packages:
+            continue
+        src = f.stat().st_mtime
+        if not any(i.stat().st_mtime >= src for i in (f.parent / "__pycache__").glob(f"{f.stem}.*.nbi")):
             return False
     return True
+
+
+_caches_present = caches_present
 
 
 def kernels_cached() -> bool:

@@ -75,7 +75,7 @@ def server_config(vehicle, *, personality: str, lockstep: bool, rate_hz: float, 
 def _announce_compile(say, who: str) -> None:
     from offboard import jit
 
-    if say is not None and jit.active() == "numba" and not jit.kernels_cached():
+    if say is not None and jit.active() == "numba" and not jit.caches_present():
         say(f"{who}: compiling its numeric kernels with numba (once; not counted against any start-up timeout)")
 
 
@@ -124,8 +124,11 @@ def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: 
     if lockstep:
         cmd.append("--lockstep")
     log_file = open(log_path, "w") if log_path is not None else subprocess.DEVNULL
+    env = dict(os.environ)
+    if env.get("OFFBOARD_JIT", "").strip().lower() != "off":
+        env["NUMBA_DISABLE_JIT"] = "0"  # real-time physics needs the compiled kernels (offboard/jit.py)
     proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log_file, text=True,
-                            start_new_session=True)  # Ctrl-C reaches the app only: it hands back, then stops us
+                            start_new_session=True, env=env)  # Ctrl-C reaches the app only: it hands back, then stops us
     lines: queue.Queue = queue.Queue()
 
     def read():
@@ -146,6 +149,8 @@ def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: 
         tail = Path(log_path).read_text()[-2000:] if log_path is not None else ""
         return RuntimeError(f"the bundled mock {why}{': ' + tail if tail else ''}")
 
+    t_warm = [None, 0.0]  # when the warm-up began, when progress was last said
+
     def next_line(limit: float | None):
         """The child's next line; None at EOF; raises queue.Empty after ``limit`` s (None: no limit)."""
         t_end = None if limit is None else time.monotonic() + limit
@@ -156,7 +161,10 @@ def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: 
             try:
                 return lines.get(timeout=wait)
             except queue.Empty:
-                continue
+                now = time.monotonic()
+                if t_warm[0] is not None and say is not None and now - t_warm[1] >= 10.0:
+                    t_warm[1] = now
+                    say(f"the bundled mock: still compiling ({now - t_warm[0]:.0f} s)")
 
     try:
         port = None
@@ -171,10 +179,13 @@ def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: 
             if line.startswith("WARMUP"):
                 warming = True
                 if say is not None and line.split()[1:2] == ["compile"]:
+                    t_warm[0] = t_warm[1] = time.monotonic()
                     say("the bundled mock: compiling its numeric kernels with numba (once; not counted against "
                         "the start-up timeout)")
             elif line.startswith("WARMED"):
                 warming = False
+                if t_warm[0] is not None and say is not None:
+                    say(f"the bundled mock: compiled in {time.monotonic() - t_warm[0]:.1f} s (cached from now on)")
             elif line.startswith("READY "):
                 port = int(line.split()[1])
     except BaseException as exc:
@@ -219,7 +230,7 @@ def main(argv=None) -> int:
     from sitl_mock.warmup import warm_up
 
     sc = load_scenario(args.scenario)
-    compiling = jit.active() == "numba" and not jit.kernels_cached()
+    compiling = jit.active() == "numba" and not jit.caches_present(("sitl_mock",))
     print(f"WARMUP {'compile' if compiling else 'cached' if jit.active() == 'numba' else 'python'}", flush=True)
     warm_up(sc.vehicle, args.personality)
     print("WARMED", flush=True)
