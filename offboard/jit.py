@@ -75,15 +75,16 @@ def _fingerprint() -> str:
 
 
 def caches_present(packages: tuple[str, ...] = PACKAGES) -> bool:
-    """Each kernel module of ``packages`` has a numba cache index newer than its source (in-tree cache; with
-    NUMBA_CACHE_DIR: True, the stamp decides).  A good guess of "no compile needed", not a guarantee."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return True
+    """Each kernel module of ``packages`` has a numba cache index newer than its source (in ``__pycache__``
+    next to it, or anywhere under NUMBA_CACHE_DIR).  A good guess of "no compile needed", not a guarantee."""
+    user_dir = os.environ.get("NUMBA_CACHE_DIR")
     for f in kernel_sources():
         if f.relative_to(ROOT).parts[0] not in packages:
             continue
         src = f.stat().st_mtime
-        if not any(i.stat().st_mtime >= src for i in (f.parent / "__pycache__").glob(f"{f.stem}.*.nbi")):
+        where = Path(user_dir).rglob(f"{f.stem}.*.nbi") if user_dir else (f.parent / "__pycache__").glob(
+            f"{f.stem}.*.nbi")
+        if not any(i.stat().st_mtime >= src for i in where):
             return False
     return True
 

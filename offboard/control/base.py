@@ -28,7 +28,8 @@ REC_LEN = 37
 
 
 class Diagnostics:
-    """What the controller saw and decided at one update (all SI, NED/FRD), a view on its record.
+    """What the controller saw and decided at one update (all SI, NED/FRD).  Every field is an owned copy
+    (changing it changes nothing else, and nothing changes it).
 
     e: position error P - P_d [m]; S: position sliding variable [m/s]; X: attitude sliding variable
     [rad/s]; q_err: error quaternion Q~ = Q_d^-1 (x) Q [x, y, z, w]; F: virtual control force [N];
@@ -44,13 +45,13 @@ class Diagnostics:
     def __init__(self, rec: np.ndarray):
         self.rec = rec
 
-    e = property(lambda self: self.rec[REC_E])
-    S = property(lambda self: self.rec[REC_S])
-    X = property(lambda self: self.rec[REC_X])
-    q_err = property(lambda self: self.rec[REC_QERR])
-    F = property(lambda self: self.rec[REC_F])
+    e = property(lambda self: self.rec[REC_E].copy())
+    S = property(lambda self: self.rec[REC_S].copy())
+    X = property(lambda self: self.rec[REC_X].copy())
+    q_err = property(lambda self: self.rec[REC_QERR].copy())
+    F = property(lambda self: self.rec[REC_F].copy())
     m_hat = property(lambda self: float(self.rec[REC_MHAT]))
-    I_hat = property(lambda self: self.rec[REC_IHAT])
+    I_hat = property(lambda self: self.rec[REC_IHAT].copy())
     thrust_sat = property(lambda self: bool(self.rec[REC_THRUST_SAT] > 0.5))
     tilt_sat = property(lambda self: bool(self.rec[REC_TILT_SAT] > 0.5))
     rate_sat = property(lambda self: bool(self.rec[REC_RATE_SAT] > 0.5))
@@ -64,11 +65,13 @@ class Diagnostics:
 
 
 class Command:
-    """Controller output at time t [s], a view on the controller's record.
+    """Controller output at time t [s].
 
     thrust_n: collective thrust along body -z [N] (always >= 0); rates: body FRD rates [rad/s] or None
     (torque output); torque: body FRD torque [N m] or None (rates output); q_d: desired attitude
-    [x, y, z, w] body->NED; diag: the Diagnostics of this update.
+    [x, y, z, w] body->NED; diag: the Diagnostics of this update.  Each is an owned copy: a caller may keep
+    or change it, and neither a later update nor another reader sees the difference.  ``rec`` is the raw
+    record itself (layout REC_*), for code that logs whole records (one array copy per step).
     """
 
     __slots__ = ("t", "rec", "torque_mode")
@@ -97,19 +100,19 @@ class Command:
 
     @property
     def rates(self) -> np.ndarray | None:
-        return None if self.torque_mode else self.rec[REC_RATES]
+        return None if self.torque_mode else self.rec[REC_RATES].copy()
 
     @property
     def torque(self) -> np.ndarray | None:
-        return self.rec[REC_TORQUE] if self.torque_mode else None
+        return self.rec[REC_TORQUE].copy() if self.torque_mode else None
 
     @property
     def q_d(self) -> np.ndarray:
-        return self.rec[REC_QD]
+        return self.rec[REC_QD].copy()
 
     @property
     def diag(self) -> Diagnostics:
-        return Diagnostics(self.rec)
+        return Diagnostics(self.rec[:REC_LEN].copy())
 
 
 @dataclass(frozen=True)

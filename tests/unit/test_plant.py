@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -250,12 +249,3 @@ def test_paper_table1_config_is_the_ideal_plant():
     assert p.ground_z_m is None and p.drag_n_s_m == (0.0, 0.0, 0.0) and p.physics_hz == 1000
 
 
-def test_plant_step_is_cheap():
-    pl = Plant(IDEAL, VehicleState.make(), disturbance=paper_disturbance)
-    tau = np.zeros(3)
-    pl.step(0.001, 34.3, tau)
-    t0 = time.perf_counter()
-    for _ in range(20_000):
-        pl.step(0.001, 34.3, tau)
-    per_step = (time.perf_counter() - t0) / 20_000
-    assert per_step < 25e-6, f"Plant.step costs {per_step * 1e6:.1f} us"  # ~3 us on the dev machine

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import selectors
 import time
 
 import numpy as np
@@ -67,35 +68,84 @@ def _run(loop, seconds):
     asyncio.run(main())
 
 
+class VirtualTime:
+    """An asyncio event loop on a virtual clock: a timer wait advances the clock instead of sleeping, so a
+    real-time loop runs exactly as on an ideal machine, as fast as the CPU allows -- the law "deadlines sit on
+    the grid t_start + k / rate whatever a step costs" is tested without measuring this machine (its real-time
+    figures are tools/bench/loop.py's job)."""
+
+    def __init__(self, t0: float = 1000.0):
+        self.now = t0
+        outer = self
+
+        class Selector:
+            def __init__(self):
+                self.real = selectors.DefaultSelector()
+
+            def select(self, timeout=None):
+                if timeout is not None and timeout > 0:
+                    outer.now += timeout  # nothing to do until the next timer: jump to it
+                return self.real.select(0)
+
+            def __getattr__(self, name):
+                return getattr(self.real, name)
+
+        self.loop = asyncio.SelectorEventLoop(Selector())
+        self.loop.time = lambda: outer.now
+
+    def clock(self) -> float:
+        return self.now
+
+    def advance(self, dt: float) -> None:
+        self.now += dt
+
+    def run(self, coro):
+        try:
+            return self.loop.run_until_complete(coro)
+        finally:
+            self.loop.close()
+
+
 def test_real_time_loop_keeps_its_rate_without_drift_despite_a_slow_step():
-    veh = FakeVehicle()
-    ctl = SlowController(cost_s=0.0015)  # 1.5 ms of a 4 ms period: sleep(dt) after the work would run at 182 Hz
+    vt = VirtualTime()
+
+    class CostlyController(SlowController):
+        def update(self, t, state, ref):
+            vt.advance(0.0015)  # 1.5 ms of a 4 ms period: sleep(dt) after the work would run at 182 Hz
+            return Command.make(t, self.thrust, rates=self.out)
 
     class Fresh(FakeVehicle):
         @property
         def state_rx(self):
-            return time.monotonic()
+            return vt.clock()
 
         @state_rx.setter
         def state_rx(self, v):
             pass
 
-    veh = Fresh()
-    loop = ControlLoop(veh, ctl, TM, SafetyLimits(), rate_hz=250.0)
+    veh = Fresh(clock=vt.clock)
+    loop = ControlLoop(veh, CostlyController(), TM, SafetyLimits(), rate_hz=250.0, clock=vt.clock)
     loop.fly(Hover([0, 0, -2]))
-    _run(loop, 2.0)
+
+    async def main():
+        stop = asyncio.Event()
+        task = asyncio.ensure_future(loop.run(stop))
+        await asyncio.sleep(2.0)
+        stop.set()
+        await task
+
+    vt.run(main())
     st = loop.stats
     ticks = np.array(st.tick_t)
-    late = np.array(st.lateness)
-    # ticks sit on the deadline grid t_start + k / 250: the lateness does not grow along the run (a
-    # sleep(dt)-after-the-work loop would be 1.5 ms later at every tick, 750 ms after 2 s)
-    assert np.median(late[-50:]) < 0.003 and np.median(late[:50]) < 0.003
-    mean_period = (ticks[-1] - ticks[0]) / (len(ticks) - 1 + st.skipped)
-    assert mean_period == pytest.approx(0.004, abs=0.0002)
-    assert len(veh.sent) >= 0.8 * 2.0 * 250  # (a loaded machine may skip ticks, never slow the grid)
-    s = st.summary()
-    assert s["steps"] == len(ticks) and s["period_ms"]["p50"] == pytest.approx(4.0, abs=0.5)
-    assert s["cpu_per_step_us"]["p50"] > 1000  # the busy wait is measured as CPU
+    # every tick on the deadline grid t_start + k / 250 (the step's 1.5 ms never shifts the next deadline)
+    k = np.round((ticks - ticks[0]) / 0.004)
+    assert np.all(np.diff(k) == 1)
+    assert np.allclose(ticks - ticks[0], k * 0.004, atol=1e-6)
+    assert np.max(np.abs(st.lateness)) < 1e-6
+    assert 499 <= len(ticks) <= 501 and st.overruns == 0 and st.skipped == 0  # sleep(dt)-after-work: 363
+    sent_t = np.array([s[0] for s in veh.sent])
+    assert np.allclose(np.diff(sent_t), 0.004, atol=1e-6)  # each setpoint 1.5 ms after its tick, every 4 ms
+    assert st.summary()["period_ms"]["p50"] == pytest.approx(4.0, abs=1e-3)
 
 
 def test_lockstep_loop_steps_once_per_state_batch_on_vehicle_time():
