@@ -117,7 +117,7 @@ def cmd_fly(args) -> int:
     except StartupInterrupted as exc:
         print(f"offboard fly: interrupted ({exc}) during start-up: nothing was flown, no run folder kept",
               file=sys.stderr)
-        return 130
+        return 143 if str(exc) == "SIGTERM" else 130
     if args.report is not None:
         from offboard.report import load_run, write_report
 

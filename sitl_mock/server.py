@@ -1114,6 +1114,7 @@ class MockServer:
                 old[sig] = signal.signal(sig, on_signal)
             except (ValueError, OSError):  # not the main thread
                 pass
+        log.info("starting: warming up the numeric kernels, then opening the links (Ctrl-C stops it)")
         try:
             asyncio.run(self.serve())
         except _StartInterrupted as e:
