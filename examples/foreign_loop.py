@@ -8,8 +8,8 @@ Frames and units (the controller's conventions; a foreign simulator converts at 
 
 The vehicle: 3.5 kg, inertia diag(0.045, 0.045, 0.045) kg m^2 -- the controller is told 3.0 kg and 0.039 kg m^2
 and must find the truth inside its bounds.  The reference: take off from the ground to 2 m (smooth, 5 s),
-then a 1.5 m circle at 0.5 rad/s.  The controller runs at 500 Hz with torque output, the body is integrated
-with RK4 at 2 kHz (zero-order hold of the command between controller updates).
+then a 1.5 m circle at 0.5 rad/s.  The controller runs at 250 Hz with torque output, the body is integrated
+with RK4 at 500 Hz (zero-order hold of the command between controller updates).
 
     python examples/foreign_loop.py [--duration 30] [--json]
 """
@@ -31,7 +31,7 @@ INERTIA_TRUE = np.array([0.045, 0.045, 0.045])
 CONTROLLER = {  # the controller section alone: what the controller is told, its limits and gains
     "type": "asmc",
     "output": "torque",
-    "rate_hz": 500,
+    "rate_hz": 250,
     "nominal": {"mass_kg": 3.0, "inertia_kg_m2": [0.039, 0.039, 0.039], "gravity_m_s2": G},
     "bounds": {"mass_kg": [2.0, 5.0], "inertia_kg_m2": [0.02, 0.08]},
     "limits": {"thrust_n": [0.0, 80.0], "tilt_max_deg": 35, "torque_max_nm": [3.0, 3.0, 1.0]},
@@ -113,7 +113,7 @@ def fly(duration_s: float = 30.0) -> dict:
     """Run the loop; returns the tracking summary (errors [m], estimates [kg, kg m^2])."""
     ctl = api.make_controller(CONTROLLER)
     rate = CONTROLLER["rate_hz"]
-    substeps = 4  # physics at 4 x the controller rate
+    substeps = 2  # physics at 2 x the controller rate
     dt = 1.0 / (rate * substeps)
     x = np.zeros(13)
     x[9] = 1.0  # level, on the ground at the origin

@@ -28,7 +28,7 @@ def _fmt(x, unit="", nd=3):
 
 def print_table(m: dict, out=sys.stdout) -> None:
     rows = [
-        ("result", "ok" if m["ok"] else f"FAILED: {m['failure']}"),
+        ("result", m.get("result") or ("ok" if m["ok"] else f"FAILED: {m['failure']}")),
         ("scenario / controller", f"{m['scenario']} / {m['controller']} ({m['output']} output), "
                                   f"disturbance {m['disturbance']}"),
         ("settling time (|e| <= 0.05 m)", _fmt(m["settling_time_s"], "s", 2)),

@@ -68,3 +68,15 @@ def tracking_metrics(t: np.ndarray, err: np.ndarray, thrust: np.ndarray, torque:
             "rms_last_10s": [_f(x) for x in np.sqrt(np.mean(torque[last10] ** 2, axis=0))],
         },
     }
+
+
+def verdict(m: dict) -> tuple[bool, str]:
+    """(targets_met, the result line) of a metrics dict: "ok" only when the run completed without a failure AND
+    its tracking target was met -- it settled into |e| <= SETTLE_BAND_M and stayed to the end.  Otherwise the
+    line says what failed ("FAILED: ...") or which target was missed ("targets missed: ...")."""
+    if not m.get("ok"):
+        return False, f"FAILED: {m.get('failure')}"
+    ts = m.get("settling_time_s")
+    if ts is None:
+        return False, f"targets missed: never settled within {SETTLE_BAND_M:g} m (|e| <= {SETTLE_BAND_M:g} m to the end)"
+    return True, f"ok (settled within {SETTLE_BAND_M:g} m after {ts:.2f} s)"

@@ -18,7 +18,7 @@ import numpy as np
 from offboard.control.base import (REC_F, REC_IHAT, REC_LEN, REC_MHAT, REC_QD, REC_QERR, REC_RATES, REC_S,
                                    REC_THRUST, REC_THRUST_SAT, REC_TORQUE, REC_TORQUE_SAT, REC_X, Controller)
 from offboard.control.registry import make_controller
-from offboard.metrics import tracking_metrics
+from offboard.metrics import tracking_metrics, verdict
 from offboard.scenario import Scenario
 from offboard.state import VehicleState
 from offboard.math.rotations import quat_to_euler
@@ -201,4 +201,5 @@ def simulate(sc: Scenario) -> SimResult:
         "wall_time_s": time.perf_counter() - wall0,
     }
     metrics["realtime_factor"] = metrics["sim_time_s"] / metrics["wall_time_s"] if metrics["wall_time_s"] else None
+    metrics["targets_met"], metrics["result"] = verdict(metrics)
     return SimResult(sc, sc.controller, log, metrics)

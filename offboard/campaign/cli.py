@@ -101,12 +101,40 @@ def spec_from_args(args):
     return spec
 
 
+def nothing_varies(spec) -> str | None:
+    """Why the runs of ``spec`` would all be the same (one controller's runs identical), or None: no --vary, at
+    most one mission, and no seeded randomness in the scenario (sensor noise, wind gusts / turbulence)."""
+    if spec.runs <= 1 or spec.variations or len(spec.missions) > 1:
+        return None
+    from offboard.scenario import load_scenario
+
+    sc = load_scenario(spec.scenario)
+    import numpy as np
+
+    def positive(v) -> bool:
+        try:
+            return bool(np.any(np.asarray(v, dtype=float) > 0))
+        except (TypeError, ValueError):
+            return False
+
+    noisy = any(positive(v) for k, v in (sc.sensor_noise or {}).items() if k != "seed")
+    gusty = positive((sc.wind or {}).get("gust_std_m_s", 0.0))
+    if noisy or gusty:
+        return None
+    return (f"nothing varies between the runs (no --vary, one mission, no sensor noise or gusts in "
+            f"{sc.source}): the {spec.runs} runs of each controller will be identical; add --vary NAME=RANGE "
+            "(docs/campaign.md) or --runs 1")
+
+
 def cmd_campaign(args) -> int:
     from offboard.campaign.campaign import run_campaign
     from offboard.campaign.runner import Progress
     from offboard.campaign.summary import format_table
 
     spec = spec_from_args(args)
+    same = nothing_varies(spec)
+    if same:
+        print(f"offboard campaign: warning: {same}", file=sys.stderr)
     command = "offboard campaign " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 1 else None
     say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
     state = {"t0": time.monotonic()}

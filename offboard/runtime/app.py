@@ -38,7 +38,7 @@ from offboard.control.base import (REC_F, REC_IHAT, REC_MHAT, REC_QD, REC_QERR, 
 from offboard.control.registry import make_controller
 from offboard.link.profiles import PROFILES
 from offboard.link.vehicle import MavlinkVehicle, rtt_summary
-from offboard.metrics import tracking_metrics
+from offboard.metrics import tracking_metrics, verdict
 from offboard.report.meta import setup_meta
 from offboard.runtime import loop as L
 from offboard.runtime.loop import ControlLoop
@@ -526,6 +526,7 @@ async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -
     metrics = flight_metrics(sc, mission, seq, loop, vehicle, flog, wall, opts, run_dir)
     metrics["fly"]["startup_s"] = startup_s
     metrics["fly"]["kernels"] = kernels
+    metrics["targets_met"], metrics["result"] = verdict(metrics)
     if not getattr(vehicle, "found", True):  # nothing answered: a failed start, not a flight -- keep no run folder
         events_f.close()
         _remove_run_dir(run_dir, created)
@@ -722,7 +723,7 @@ def print_summary(m: dict, out=sys.stdout) -> None:
     thr = m.get("thrust_n") or {}
     sat = m.get("saturation_fraction")
     rows = [
-        ("result", "ok" if m["ok"] else f"FAILED: {m['failure']}"),
+        ("result", m.get("result") or ("ok" if m["ok"] else f"FAILED: {m['failure']}")),
         ("scenario / mission / controller", f"{m['scenario']} / {m['mission']} / {m['controller']}"),
         ("autopilot / link", f"{f['autopilot']} / {f['link']}{' (bundled mock)' if f['bundled_mock'] else ''}"),
         ("flight", f"{f['outcome']}; handed back to {f['handed_back_to']}; ended in {f['final_mode']} "
