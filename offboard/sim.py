@@ -17,7 +17,7 @@ import numpy as np
 
 from offboard.control.base import REC_FIELDS, REC_LEN, REC_RATES, REC_THRUST, REC_TORQUE, Controller
 from offboard.control.registry import make_controller
-from offboard.metrics import tracking_metrics
+from offboard.metrics import tracking_metrics, verdict
 from offboard.scenario import Scenario
 from offboard.state import VehicleState
 from offboard.math.rotations import quat_to_euler, rot_bi
@@ -228,4 +228,5 @@ def simulate(sc: Scenario) -> SimResult:
         "wall_time_s": time.perf_counter() - wall0,
     }
     metrics["realtime_factor"] = metrics["sim_time_s"] / metrics["wall_time_s"] if metrics["wall_time_s"] else None
+    metrics["targets_met"], metrics["result"] = verdict(metrics)
     return SimResult(sc, sc.controller, log, metrics)
