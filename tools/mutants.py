@@ -22,14 +22,17 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
 ASMC = "offboard/control/asmc.py"
-UNIT = ("tests/unit/test_asmc_adaptation.py", "tests/unit/test_asmc.py")
-ATT = ("tests/unit/test_asmc.py", "tests/unit/test_asmc_adaptation.py", "tests/unit/test_control_math.py")
+# the tests that guard each kind of mutant (a survivor is re-run against ALL below before it is called one)
+UNIT = ("tests/unit/test_asmc_adaptation.py::test_each_adaptation_step_is_dt_times_the_law_computed_independently",
+        "tests/unit/test_asmc_adaptation.py")
+ATT = ("tests/unit/test_asmc.py",)
+ALL = ("tests/unit/test_asmc_adaptation.py", "tests/unit/test_asmc.py", "tests/unit/test_control_math.py")
 
 
 @dataclass(frozen=True)
@@ -130,8 +133,11 @@ def main(argv=None) -> int:
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
     ap.add_argument("--only", nargs="+", help="run only mutants whose name contains one of these words")
     ap.add_argument("--keep", action="store_true", help="keep the temporary copy (its path is printed)")
+    ap.add_argument("--skip-baseline", action="store_true", help="do not first check that the unmutated copy passes")
     a = ap.parse_args(argv)
     todo = [m for m in MUTANTS if not a.only or any(w in m.name for w in a.only)]
+    if a.only:  # in the order the words were given
+        todo.sort(key=lambda m: min(i for i, w in enumerate(a.only) if w in m.name))
     if a.list:
         for m in todo:
             print(f"{m.name:50s} {m.path}")
@@ -147,14 +153,17 @@ def main(argv=None) -> int:
     try:
         copy_tree(work)
         # the unmutated copy must pass the same tests, or a "kill" means nothing
-        tests = tuple(dict.fromkeys(t for m in todo for t in m.tests))
-        status, by, dt = run_mutant(Mutant("(none: the unmutated tree)", ASMC, "", "", tests), work)
-        if status != "SURVIVED":
-            print(f"the unmutated tree fails {by}: fix that first", file=sys.stderr)
-            return 2
-        print(f"baseline: the unmutated tree passes {', '.join(tests)} ({dt:.0f} s)", flush=True)
+        if not a.skip_baseline:
+            status, by, dt = run_mutant(Mutant("(none: the unmutated tree)", ASMC, "", "", ALL), work)
+            if status != "SURVIVED":
+                print(f"the unmutated tree fails {by}: fix that first", file=sys.stderr)
+                return 2
+            print(f"baseline: the unmutated tree passes {', '.join(ALL)} ({dt:.0f} s)", flush=True)
         for m in todo:
             status, by, dt = run_mutant(m, work)
+            if status == "SURVIVED" and m.tests != ALL:  # give every guarding test a chance
+                status, by, dt2 = run_mutant(replace(m, tests=ALL), work)
+                dt += dt2
             rows.append((m, status, by))
             print(f"{status:8s} {m.name:50s} {by}  ({dt:.0f} s)", flush=True)
     finally:

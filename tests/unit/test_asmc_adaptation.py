@@ -165,3 +165,51 @@ def test_force_and_drag_estimates_hold_while_S_is_bounded_and_stay_in_their_boun
     fly(ctl2, 6.0, force=np.array([5.0, 0.0, 0.0]), drag=DRAG)
     assert ctl2.d_hat[0] == 1.0  # pinned at the bound
     assert np.all(ctl2.drag_hat >= 0.1) and np.all(ctl2.drag_hat <= 0.3) and ctl2.drag_hat.max() == 0.3
+
+
+def test_each_adaptation_step_is_dt_times_the_law_computed_independently():
+    """The exact laws, one step at a time, recomputed here from the state, the reference and the controller's
+    own record (its S, X, q~, Omega_d, Omega_d_dot, beta_dot): dm_hat = dt gamma S'h (A4),
+    dI_hat = -dt alpha [diag(Omega) S(Omega)'X - diag(X) S(Omega~) R(Q~)'Omega_d + diag(X) R(Q~)'Omega_d_dot
+    + diag(X) beta_dot] (A11), dd_hat = dt gamma_d S (A14), dD_hat = -dt gamma_drag S (.) v (A15).  A zeroed law,
+    a flipped sign or a scaled gain fails this at once (where the convergence tests only see the limit)."""
+    from offboard.math.rotations import rot_bi
+    from offboard.state import VehicleState as VS
+
+    # small gains so that one step from the nominal values never reaches a bound (the laws are linear in them)
+    g = ASMCGains(**BASE, gamma=0.1, alpha=0.01, gamma_d=1.0, gamma_drag=0.5)
+    st0 = ControllerSetup(output="torque", rate_hz=500.0, nominal_mass_kg=3.0, nominal_inertia_kg_m2=(0.039,) * 3,
+                          gravity_m_s2=9.8, mass_bounds_kg=(2.0, 5.0), inertia_bounds_kg_m2=(0.02, 0.08),
+                          nominal_drag_n_s_m=(0.5, 0.5, 0.5), drag_bounds_n_s_m=(0.0, 2.0))
+    ctl = ASMC(st0, g)
+    dt = ctl.setup.dt
+    rng = np.random.default_rng(3)
+    checked = 0
+    for k in range(20):
+        t = 0.37 * k
+        ref = exciting(t)
+        st = VS.make(p=ref.p + rng.normal(0, 0.05, 3), v=ref.v + rng.normal(0, 0.1, 3),
+                     q=np.array([*rng.normal(0, 0.05, 3), 1.0]) / np.linalg.norm([*rng.normal(0, 0.05, 3), 1.0]),
+                     w=rng.normal(0, 0.3, 3))
+        st.q = st.q / np.linalg.norm(st.q)
+        ctl.reset(None)  # from the nominal values, inside every bound
+        m0, I0, d0, D0 = ctl.m_hat, ctl.I_hat, ctl.d_hat, ctl.drag_hat
+        cmd = ctl.update(t, st, ref)
+        dg = cmd.diag
+        if dg.saturated or np.linalg.norm(dg.S) > 1.0:  # saturated: frozen; a large |S|: skipped (keeps it local)
+            continue
+        it = ctl.internals
+        S, X = dg.S, dg.X
+        h = g.c * (st.v - ref.v) + 9.8 * np.array([0, 0, 1.0]) - ref.a
+        np.testing.assert_allclose(ctl.m_hat - m0, dt * g.gamma * S @ h, rtol=1e-9, atol=1e-15)
+        Re = rot_bi(dg.q_err)
+        wd_b, dwd_b = Re.T @ it["omega_d"], Re.T @ it["omega_d_dot"]
+        we = st.w - wd_b
+        a_t = np.cross(we, wd_b)
+        w = st.w
+        bracket = w * np.cross(X, w) - X * a_t + X * dwd_b + X * it["beta_dot"]
+        np.testing.assert_allclose(ctl.I_hat - I0, -dt * g.alpha * bracket, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(ctl.d_hat - d0, dt * g.gamma_d * S, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(ctl.drag_hat - D0, -dt * g.gamma_drag * S * st.v, rtol=1e-9, atol=1e-15)
+        checked += 1
+    assert checked >= 15, checked
