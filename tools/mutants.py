@@ -28,7 +28,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 ASMC = "offboard/control/asmc.py"
-# the tests that guard each kind of mutant (a survivor is re-run against ALL below before it is called one)
+# stage 1: quick tests (a few control steps each), run with NUMBA_DISABLE_JIT=1 -- the kernels interpreted, the
+# same semantics, no compile: seconds per mutant instead of minutes.  A mutant they do not kill goes to stage 2.
+FAST = ("tests/unit/test_asmc_adaptation.py::test_each_adaptation_step_is_dt_times_the_law_computed_independently",
+        "tests/unit/test_asmc.py::test_adaptation_freezes_while_saturated",
+        "tests/unit/test_asmc.py::test_body_rate_output_is_the_rate_that_zeroes_x",
+        "tests/unit/test_asmc.py::test_rate_limit_clamps_and_freezes",
+        "tests/unit/test_asmc.py::test_no_unwinding_antipodal_quaternion_gives_the_same_command",
+        "tests/unit/test_asmc.py::test_per_axis_attitude_gains_parse_and_act_per_axis",
+        "tests/unit/test_asmc.py::test_nan_free_from_a_far_start_with_bounds")
+# stage 2 (compiled): the tests that guard each kind of mutant; a survivor is re-run against ALL before it is one
 UNIT = ("tests/unit/test_asmc_adaptation.py::test_each_adaptation_step_is_dt_times_the_law_computed_independently",
         "tests/unit/test_asmc_adaptation.py")
 ATT = ("tests/unit/test_asmc.py",)
@@ -103,7 +112,7 @@ def copy_tree(dst: Path) -> None:
             shutil.copy2(src, dst / name)
 
 
-def run_mutant(m: Mutant, work: Path) -> tuple[str, str, float]:
+def run_mutant(m: Mutant, work: Path, jit: bool = True) -> tuple[str, str, float]:
     """Apply ``m`` to the copy in ``work``, run its tests there, restore the file (with its mtime, so that
     numba's cache of the unmutated modules stays valid across mutants)."""
     t0 = time.perf_counter()
@@ -117,6 +126,8 @@ def run_mutant(m: Mutant, work: Path) -> tuple[str, str, float]:
         if m.old:
             f.write_text(text.replace(m.old, m.new))
         env = {**os.environ, "PYTHONPATH": str(work), "NUMBA_CACHE_DIR": str(work / ".numba")}
+        if not jit:
+            env["NUMBA_DISABLE_JIT"] = "1"
         cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-W", "ignore", *m.tests]
         p = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=1200)
     finally:
@@ -134,6 +145,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="+", help="run only mutants whose name contains one of these words")
     ap.add_argument("--keep", action="store_true", help="keep the temporary copy (its path is printed)")
     ap.add_argument("--skip-baseline", action="store_true", help="do not first check that the unmutated copy passes")
+    ap.add_argument("--fast-only", action="store_true", help="stage 1 only (interpreted quick tests); the mutants it "
+                    "does not kill are reported as 'not killed by stage 1'")
     a = ap.parse_args(argv)
     todo = [m for m in MUTANTS if not a.only or any(w in m.name for w in a.only)]
     if a.only:  # in the order the words were given
@@ -154,16 +167,27 @@ def main(argv=None) -> int:
         copy_tree(work)
         # the unmutated copy must pass the same tests, or a "kill" means nothing
         if not a.skip_baseline:
-            status, by, dt = run_mutant(Mutant("(none: the unmutated tree)", ASMC, "", "", ALL), work)
+            status, by, dt = run_mutant(Mutant("(none: the unmutated tree)", ASMC, "", "", FAST), work, jit=False)
+            if status == "SURVIVED" and not a.fast_only:
+                status, by, dt2 = run_mutant(Mutant("(none: the unmutated tree)", ASMC, "", "", ALL), work)
+                dt += dt2
             if status != "SURVIVED":
                 print(f"the unmutated tree fails {by}: fix that first", file=sys.stderr)
                 return 2
-            print(f"baseline: the unmutated tree passes {', '.join(ALL)} ({dt:.0f} s)", flush=True)
+            print(f"baseline: the unmutated tree passes {', '.join(FAST if a.fast_only else FAST + ALL)} ({dt:.0f} s)",
+                  flush=True)
         for m in todo:
-            status, by, dt = run_mutant(m, work)
-            if status == "SURVIVED" and m.tests != ALL:  # give every guarding test a chance
-                status, by, dt2 = run_mutant(replace(m, tests=ALL), work)
+            status, by, dt = run_mutant(replace(m, tests=FAST), work, jit=False)
+            if status == "KILLED":
+                by += " (stage 1, interpreted)"
+            elif a.fast_only:
+                status = "STAGE1-SURVIVED"
+            else:
+                status, by, dt2 = run_mutant(m, work)
                 dt += dt2
+                if status == "SURVIVED" and m.tests != ALL:  # give every guarding test a chance
+                    status, by, dt2 = run_mutant(replace(m, tests=ALL), work)
+                    dt += dt2
             rows.append((m, status, by))
             print(f"{status:8s} {m.name:50s} {by}  ({dt:.0f} s)", flush=True)
     finally:
@@ -171,7 +195,7 @@ def main(argv=None) -> int:
             print(f"copy kept in {work}")
         else:
             shutil.rmtree(work, ignore_errors=True)
-    surv = [m for m, s, _ in rows if s == "SURVIVED"]
+    surv = [m for m, s, _ in rows if s != "KILLED"]
     print(f"\n{len(rows) - len(surv)} of {len(rows)} mutants killed; survivors: "
           + (", ".join(m.name for m in surv) if surv else "none"))
     print("\n| mutant | file | result | killed by |\n|---|---|---|---|")
