@@ -22,14 +22,26 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
 ASMC = "offboard/control/asmc.py"
-UNIT = ("tests/unit/test_asmc_adaptation.py", "tests/unit/test_asmc.py")
-ATT = ("tests/unit/test_asmc.py", "tests/unit/test_asmc_adaptation.py", "tests/unit/test_control_math.py")
+# stage 1: quick tests (a few control steps each), run with NUMBA_DISABLE_JIT=1 -- the kernels interpreted, the
+# same semantics, no compile: seconds per mutant instead of minutes.  A mutant they do not kill goes to stage 2.
+FAST = ("tests/unit/test_asmc_adaptation.py::test_each_adaptation_step_is_dt_times_the_law_computed_independently",
+        "tests/unit/test_asmc.py::test_adaptation_freezes_while_saturated",
+        "tests/unit/test_asmc.py::test_body_rate_output_is_the_rate_that_zeroes_x",
+        "tests/unit/test_asmc.py::test_rate_limit_clamps_and_freezes",
+        "tests/unit/test_asmc.py::test_no_unwinding_antipodal_quaternion_gives_the_same_command",
+        "tests/unit/test_asmc.py::test_per_axis_attitude_gains_parse_and_act_per_axis",
+        "tests/unit/test_asmc.py::test_nan_free_from_a_far_start_with_bounds")
+# stage 2 (compiled): the tests that guard each kind of mutant; a survivor is re-run against ALL before it is one
+UNIT = ("tests/unit/test_asmc_adaptation.py::test_each_adaptation_step_is_dt_times_the_law_computed_independently",
+        "tests/unit/test_asmc_adaptation.py")
+ATT = ("tests/unit/test_asmc.py",)
+ALL = ("tests/unit/test_asmc_adaptation.py", "tests/unit/test_asmc.py", "tests/unit/test_control_math.py")
 
 
 @dataclass(frozen=True)
@@ -100,7 +112,7 @@ def copy_tree(dst: Path) -> None:
             shutil.copy2(src, dst / name)
 
 
-def run_mutant(m: Mutant, work: Path) -> tuple[str, str, float]:
+def run_mutant(m: Mutant, work: Path, jit: bool = True) -> tuple[str, str, float]:
     """Apply ``m`` to the copy in ``work``, run its tests there, restore the file (with its mtime, so that
     numba's cache of the unmutated modules stays valid across mutants)."""
     t0 = time.perf_counter()
@@ -114,6 +126,8 @@ def run_mutant(m: Mutant, work: Path) -> tuple[str, str, float]:
         if m.old:
             f.write_text(text.replace(m.old, m.new))
         env = {**os.environ, "PYTHONPATH": str(work), "NUMBA_CACHE_DIR": str(work / ".numba")}
+        if not jit:
+            env["NUMBA_DISABLE_JIT"] = "1"
         cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-W", "ignore", *m.tests]
         p = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=1200)
     finally:
@@ -130,8 +144,13 @@ def main(argv=None) -> int:
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
     ap.add_argument("--only", nargs="+", help="run only mutants whose name contains one of these words")
     ap.add_argument("--keep", action="store_true", help="keep the temporary copy (its path is printed)")
+    ap.add_argument("--skip-baseline", action="store_true", help="do not first check that the unmutated copy passes")
+    ap.add_argument("--fast-only", action="store_true", help="stage 1 only (interpreted quick tests); the mutants it "
+                    "does not kill are reported as 'not killed by stage 1'")
     a = ap.parse_args(argv)
     todo = [m for m in MUTANTS if not a.only or any(w in m.name for w in a.only)]
+    if a.only:  # in the order the words were given
+        todo.sort(key=lambda m: min(i for i, w in enumerate(a.only) if w in m.name))
     if a.list:
         for m in todo:
             print(f"{m.name:50s} {m.path}")
@@ -147,14 +166,28 @@ def main(argv=None) -> int:
     try:
         copy_tree(work)
         # the unmutated copy must pass the same tests, or a "kill" means nothing
-        tests = tuple(dict.fromkeys(t for m in todo for t in m.tests))
-        status, by, dt = run_mutant(Mutant("(none: the unmutated tree)", ASMC, "", "", tests), work)
-        if status != "SURVIVED":
-            print(f"the unmutated tree fails {by}: fix that first", file=sys.stderr)
-            return 2
-        print(f"baseline: the unmutated tree passes {', '.join(tests)} ({dt:.0f} s)", flush=True)
+        if not a.skip_baseline:
+            status, by, dt = run_mutant(Mutant("(none: the unmutated tree)", ASMC, "", "", FAST), work, jit=False)
+            if status == "SURVIVED" and not a.fast_only:
+                status, by, dt2 = run_mutant(Mutant("(none: the unmutated tree)", ASMC, "", "", ALL), work)
+                dt += dt2
+            if status != "SURVIVED":
+                print(f"the unmutated tree fails {by}: fix that first", file=sys.stderr)
+                return 2
+            print(f"baseline: the unmutated tree passes {', '.join(FAST if a.fast_only else FAST + ALL)} ({dt:.0f} s)",
+                  flush=True)
         for m in todo:
-            status, by, dt = run_mutant(m, work)
+            status, by, dt = run_mutant(replace(m, tests=FAST), work, jit=False)
+            if status == "KILLED":
+                by += " (stage 1, interpreted)"
+            elif a.fast_only:
+                status = "STAGE1-SURVIVED"
+            else:
+                status, by, dt2 = run_mutant(m, work)
+                dt += dt2
+                if status == "SURVIVED" and m.tests != ALL:  # give every guarding test a chance
+                    status, by, dt2 = run_mutant(replace(m, tests=ALL), work)
+                    dt += dt2
             rows.append((m, status, by))
             print(f"{status:8s} {m.name:50s} {by}  ({dt:.0f} s)", flush=True)
     finally:
@@ -162,7 +195,7 @@ def main(argv=None) -> int:
             print(f"copy kept in {work}")
         else:
             shutil.rmtree(work, ignore_errors=True)
-    surv = [m for m, s, _ in rows if s == "SURVIVED"]
+    surv = [m for m, s, _ in rows if s != "KILLED"]
     print(f"\n{len(rows) - len(surv)} of {len(rows)} mutants killed; survivors: "
           + (", ".join(m.name for m in surv) if surv else "none"))
     print("\n| mutant | file | result | killed by |\n|---|---|---|---|")
