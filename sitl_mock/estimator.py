@@ -27,7 +27,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightdata.state import VehicleState
-from sitl_mock.rotations import quat_from_axis_angle, quat_mul, quat_normalize
 
 
 @dataclass(frozen=True)
@@ -98,6 +97,9 @@ class Estimator:
         self.reset_counter = 0 if model.boot_s <= 0 else 3  # PX4 SIH boots at 3 and fuses GPS -> 7
         self._fused = model.boot_s <= 0
         self.fused_at: float | None = 0.0 if self._fused else None
+        self._gyro = np.asarray(model.gyro_noise_rad_s, dtype=float)
+        self._gyro_on = bool(np.any(self._gyro > 0))
+        self._ideal = self.ideal
 
     @property
     def ideal(self) -> bool:
@@ -109,7 +111,13 @@ class Estimator:
         return t >= self.m.boot_s
 
     def observe(self, t: float, s: VehicleState) -> None:
-        self._hist.append((float(t), s))
+        if self.m.delay_s <= 0.0:  # no delay: the newest state is all that is needed (the cheap path)
+            if self._hist:
+                self._hist[0] = (t, s)
+            else:
+                self._hist.append((t, s))
+            return
+        self._hist.append((t, s))
         while len(self._hist) > 2 and self._hist[1][0] <= t - self._keep:
             self._hist.popleft()
 
@@ -127,7 +135,7 @@ class Estimator:
         m = self.m
         if not self._hist:
             raise RuntimeError("Estimator.output before any observe()")
-        if self.ideal:
+        if self._ideal:
             ts, s = self._hist[-1]
             return ts, s
         if m.rate_hz is None:
@@ -139,30 +147,36 @@ class Estimator:
         if k != self._k or self._out is None:
             dt = 1.0 / m.rate_hz if m.rate_hz is not None else max(1e-3, t - self._out_t)
             self._k = k
-            self._out = self._sample(ts, self._state_at(ts), dt)
+            # the state at the sample time (without delay: the newest, at most one vehicle step after it)
+            self._out = self._sample(ts, self._state_at(ts) if m.delay_s > 0.0 else self._hist[-1][1], dt)
             self._out_t = ts
         return self._out_t, self._out
 
     def _sample(self, ts: float, s: VehicleState, dt: float) -> VehicleState:
-        m, rng = self.m, self.rng
+        m = self.m
+        n = self.rng.standard_normal(15)  # one draw per sample: walks (6), white p, v (6), attitude (3)
         a = math.exp(-dt / m.pos_walk_tau_s)
-        self._pw = a * self._pw + math.sqrt(1.0 - a * a) * m.pos_walk_m * rng.normal(size=3)
+        self._pw = a * self._pw + (math.sqrt(1.0 - a * a) * m.pos_walk_m) * n[0:3]
         b = math.exp(-dt / m.vel_walk_tau_s)
-        self._vw = b * self._vw + math.sqrt(1.0 - b * b) * m.vel_walk_m_s * rng.normal(size=3)
-        p = s.p + self._pw + m.pos_noise_m * rng.normal(size=3)
-        v = s.v + self._vw + m.vel_noise_m_s * rng.normal(size=3)
-        q = np.asarray(s.q, dtype=float)
-        if m.att_noise_rad > 0:
-            e = m.att_noise_rad * rng.normal(size=3)
-            q = quat_normalize(quat_mul(q, quat_from_axis_angle(e, float(np.linalg.norm(e)))))
-        w = s.w + np.asarray(m.gyro_noise_rad_s) * rng.normal(size=3)
+        self._vw = b * self._vw + (math.sqrt(1.0 - b * b) * m.vel_walk_m_s) * n[3:6]
+        p = s.p + self._pw + m.pos_noise_m * n[6:9]
+        v = s.v + self._vw + m.vel_noise_m_s * n[9:12]
+        q = s.q
+        if m.att_noise_rad > 0:  # q (x) exp(e / 2), first order, renormalized: a small random rotation
+            ex, ey, ez = (0.5 * m.att_noise_rad * n[12], 0.5 * m.att_noise_rad * n[13],
+                          0.5 * m.att_noise_rad * n[14])
+            x, y, z, w = (float(c) for c in s.q)
+            q = np.array([w * ex + x + y * ez - z * ey, w * ey + y + z * ex - x * ez,
+                          w * ez + z + x * ey - y * ex, w - x * ex - y * ey - z * ez])
+            q /= math.sqrt(float(q @ q))
+        w_ = s.w + self._gyro * self.rng.standard_normal(3) if self._gyro_on else s.w
         if ts < m.boot_s:  # dead reckoning before the GPS fusion: the horizontal position drifts away
             p = p + self._drift_dir * (m.boot_drift_m_s * ts)
         elif not self._fused:
             self._fused = True
             self.fused_at = ts
             self.reset_counter += 4
-        return VehicleState(ts, p, v, q, w)
+        return VehicleState(ts, p, v, q, w_)
 
 
 __all__ = ["EstimatorModel", "Estimator"]

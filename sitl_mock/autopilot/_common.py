@@ -205,6 +205,12 @@ class Geo:
     def alt(self, p) -> float:
         return self.alt_ref - float(p[2])
 
+    def local(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> np.ndarray:
+        """The inverse of lat_lon / alt: NED [m] of a WGS84 point (flat earth about the origin)."""
+        x = math.radians(lat_deg - self.lat0) * EARTH_RADIUS_M
+        y = math.radians(lon_deg - self.lon0) * EARTH_RADIUS_M * math.cos(math.radians(self.lat0))
+        return np.array([x, y, self.alt_ref - alt_amsl_m])
+
 
 # =================================================================================================
 # the telemetry every personality can send

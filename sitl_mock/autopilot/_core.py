@@ -13,6 +13,7 @@ from pymavlink.dialects.v20 import common as mav
 from flightdata.state import VehicleState
 from sitl_mock.autopilot._common import Battery, Geo, Telemetry, statustext, timesync_reply
 from sitl_mock.autopilot.base import Outcome, Reply, Source
+from sitl_mock.autopilot.mission import MissionStore
 from sitl_mock.autopilot.navigator import LandDetector, Navigator, level_quat, yaw_of
 from sitl_mock.estimator import Estimator, EstimatorModel
 
@@ -56,6 +57,7 @@ class CoreAutopilot:
         self._est: VehicleState | None = None
         # what the estimator publishes (rate, delay, noise, boot phase); None: the state as it is (unit tests)
         self.estimator = Estimator(EstimatorModel.ideal() if estimator is None else estimator)
+        self.missions = MissionStore()
         self.last_thrust = 0.0
         self.last_rates = np.zeros(3)
         self.last_q_target = np.array([0.0, 0.0, 0.0, 1.0])
@@ -96,6 +98,20 @@ class CoreAutopilot:
         vs = np.full(3, 0.01) if n is None else np.maximum(n.velocity_std_m_s, 0.01)
         ws = np.full(3, 0.001) if n is None else np.maximum(n.gyro_std_rad_s, 0.001)
         return [float(x) for x in (*vs ** 2, *ws ** 2)]
+
+    def reposition_target(self, cmd, s: VehicleState) -> np.ndarray:
+        """DO_REPOSITION's target in the local frame: p5/p6 lat/lon [deg] (NaN: here), p7 altitude [m] (NaN:
+        here; AMSL for MAV_FRAME_GLOBAL, above home for the relative-altitude frames)."""
+        lat0, lon0 = self.geo.lat_lon(s.p)
+        lat = cmd.p[5] if math.isfinite(cmd.p[5]) else lat0
+        lon = cmd.p[6] if math.isfinite(cmd.p[6]) else lon0
+        tgt = self.geo.local(lat, lon, 0.0)
+        if math.isfinite(cmd.p[7]):
+            rel = cmd.frame in (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+            tgt[2] = self.home[2] - cmd.p[7] if rel else self.geo.alt_ref - cmd.p[7]
+        else:
+            tgt[2] = float(s.p[2])
+        return tgt
 
     def height_above_home(self, s: VehicleState) -> float:
         return float(self.home[2] - s.p[2])

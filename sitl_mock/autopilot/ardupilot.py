@@ -335,6 +335,8 @@ class ArduPilotAutopilot(CoreAutopilot):
             result = self._set_mode(LAND, now, out)
         elif c == CMD_NAV_RTL:
             result = self._set_mode(RTL, now, out)
+        elif c == 192:  # MAV_CMD_DO_REPOSITION
+            result = self._cmd_reposition(cmd, now, out)
         elif c == CMD_SET_MESSAGE_INTERVAL:
             result, intervals, why = self.intervals.set_interval(cmd, source, px4_strict=False)
             out.intervals.extend(intervals)
@@ -422,6 +424,25 @@ class ArduPilotAutopilot(CoreAutopilot):
             self._reenter = True
         return ACCEPTED
 
+    def _cmd_reposition(self, cmd: Cmd, now: float, out: Outcome) -> int:
+        """DO_REPOSITION: ArduCopter flies GUIDED to the target (switching to GUIDED with the change-mode flag);
+        FAILED when disarmed or without a position estimate (not checked against the real autopilot in flight)."""
+        if not self.armed or not self.position_ok(now) or self.landed:
+            out.rejected = "DO_REPOSITION: needs an armed, flying vehicle with a position estimate"
+            return FAILED
+        change = math.isfinite(cmd.p[2]) and (int(cmd.p[2]) & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
+        if self.mode != GUIDED:
+            if not change:
+                out.rejected = "DO_REPOSITION outside GUIDED without the change-mode flag"
+                return FAILED
+            if self._set_mode(GUIDED, now, out) != ACCEPTED:
+                return FAILED
+        s = self._estimate(now)
+        tgt = self.reposition_target(cmd, s)
+        self._g = {"sub": "pos", "last": now, "reposition": tgt}
+        self.nav.goto(tgt)
+        return ACCEPTED
+
     def _cmd_takeoff(self, cmd: Cmd, now: float, out: Outcome) -> int:
         alt = cmd.p[7]
         if not math.isfinite(alt):
@@ -468,8 +489,11 @@ class ArduPilotAutopilot(CoreAutopilot):
             nav.hold(s)
         elif m == GUIDED:
             if self._g.get("sub") not in ("angle", "takeoff", "vel"):  # keep what arrived before this step
+                target = self._g.get("reposition")
                 self._g = {"sub": "pos"}
                 nav.hold(s)
+                if target is not None:  # DO_REPOSITION that switched to GUIDED
+                    nav.goto(target)
         elif m == GUIDED_NOGPS:
             if self._g.get("sub") != "angle":
                 self._start_angle(s, now)

@@ -293,7 +293,7 @@ def px4_param_defs(vehicle) -> list[ParamDef]:
         ParamDef("COM_OBL_RC_ACT", INT32, 0, 0, 7,
                  "offboard-loss action: 0 Position, 1 Altitude, 2 Stabilized, 3 Return, 4 Land, 5 Hold, "
                  "6 Terminate, 7 Disarm"),
-        ParamDef("COM_OF_LOSS_T", REAL32, 1.0, 0.0, 60.0, "offboard signal timeout", "s"),
+        ParamDef("COM_OF_LOSS_T", REAL32, 0.5, 0.0, 60.0, "offboard signal timeout (0.5 on the real SIH)", "s"),
         ParamDef("COM_RCL_EXCEPT", INT32, 0, 0, 31,
                  "RC-loss exceptions (stored; the mock's RC never fails, see docs/mock.md)"),
         ParamDef("COM_RC_IN_MODE", INT32, 3, 0, 8,

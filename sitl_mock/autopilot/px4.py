@@ -66,6 +66,7 @@ OFFBOARD_LOSS = {0: "POSCTL", 1: "ALTCTL", 2: "STAB", 3: "AUTO_RTL", 4: "AUTO_LA
 CMD_NAV_RTL = 20
 CMD_NAV_LAND = 21
 CMD_NAV_TAKEOFF = 22
+CMD_DO_REPOSITION = 192
 CMD_DO_SET_MODE = 176
 CMD_ARM_DISARM = 400
 CMD_GET_HOME_POSITION = 410
@@ -152,6 +153,7 @@ class PX4Autopilot(CoreAutopilot):
         self._ob_start: float | None = None
         self._ob_sp: dict | None = None
         self._ob_new = False
+        self._reposition = None
         if self.airborne_start:
             self._set_armed(0.0, True)
             self._has_flown = True
@@ -421,7 +423,7 @@ class PX4Autopilot(CoreAutopilot):
         out = Outcome()
         handler = {
             CMD_ARM_DISARM: self._cmd_arm, CMD_DO_SET_MODE: self._cmd_set_mode, CMD_NAV_TAKEOFF: self._cmd_takeoff,
-            CMD_NAV_LAND: self._cmd_land, CMD_NAV_RTL: self._cmd_rtl,
+            CMD_NAV_LAND: self._cmd_land, CMD_NAV_RTL: self._cmd_rtl, CMD_DO_REPOSITION: self._cmd_reposition,
             CMD_SET_MESSAGE_INTERVAL: self._cmd_set_interval, CMD_GET_MESSAGE_INTERVAL: self._cmd_get_interval,
             CMD_REQUEST_MESSAGE: self._cmd_request_message,
             CMD_REQUEST_AUTOPILOT_CAPABILITIES: lambda c, n, s, o: self._send_once(AUTOPILOT_VERSION, n, s, o),
@@ -528,7 +530,9 @@ class PX4Autopilot(CoreAutopilot):
     # mode changes (protocol.md section 5, DO_SET_MODE)
     def _mode_can_run(self, mode: str, now: float) -> bool:
         if mode == "OFFBOARD":
-            return self.offboard_signal_established(now)
+            # PX4 v1.15 (measured): disarmed, the switch is ACCEPTED without a signal (the user's intention;
+            # arming is then refused); armed, it needs a setpoint younger than COM_OF_LOSS_T
+            return not self.armed or self.offboard_signal_established(now)
         if mode in _UNRUNNABLE:
             return False
         if mode in MANUAL_MODES:
@@ -601,6 +605,23 @@ class PX4Autopilot(CoreAutopilot):
         self._reenter = True
         return ACCEPTED
 
+    def _cmd_reposition(self, cmd, now, source, out):
+        """DO_REPOSITION: PX4 Commander switches to Hold (flag MAV_DO_REPOSITION_FLAGS_CHANGE_MODE) only when
+        armed -- disarmed with the flag it is TEMPORARILY_REJECTED -- and the navigator flies Hold to the
+        target (lat/lon/alt, NaN = keep).  Without the flag: ACCEPTED, the target is used if in Hold."""
+        change = math.isfinite(cmd.p[2]) and (int(cmd.p[2]) & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
+        if change and not self.armed:
+            out.rejected = "DO_REPOSITION: not armed"
+            return TEMPORARILY_REJECTED
+        s = self._estimate(now)
+        tgt = self.reposition_target(cmd, s)
+        if change and self.nav_state != "AUTO_LOITER":
+            self._set_user_mode("AUTO_LOITER", now)
+        if self.nav_state == "AUTO_LOITER" and self.armed:
+            self._reposition = tgt
+            self._reenter = True
+        return ACCEPTED
+
     def _cmd_land(self, cmd, now, source, out):
         self._set_user_mode("AUTO_LAND", now)
         return ACCEPTED
@@ -667,6 +688,9 @@ class PX4Autopilot(CoreAutopilot):
         nav = self.nav
         if mode in ("POSCTL", "AUTO_LOITER"):
             nav.hold(s)
+            if mode == "AUTO_LOITER" and self._reposition is not None:
+                nav.goto(self._reposition, xy_speed=float(self.params["MPC_XY_CRUISE"]))
+                self._reposition = None
         elif mode in ("ALTCTL", "MANUAL", "STAB"):
             self._level_yaw = yaw_of(s.q)
             self.vctl.reset(s)

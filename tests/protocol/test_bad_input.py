@@ -17,6 +17,11 @@ from sitl_mock.server import MockServer, ServerConfig
 
 
 def _cfg(**kw):
+    # the ideal estimator: these tests are about the parser and the vehicle's safety; a 600-datagram burst
+    # into a UDP socket buffer was seen to overflow it on a loaded 2-core machine with the (costlier) SIH
+    # estimator model, which decides nothing about bad input (issue-12 notes)
+    from sitl_mock.estimator import EstimatorModel
+    kw.setdefault("estimator", EstimatorModel.ideal())
     return ServerConfig(links=[f"udpin://127.0.0.1:{free_udp_port()}"], autopilot_factory=autopilot_factory(),
                         status_interval_s=0, **kw)
 

@@ -13,8 +13,22 @@ POSCTL = 196608
 ACCEPTED, TEMP_REJ, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 
 
-def test_offboard_refused_without_stream():
+def test_offboard_without_stream_disarmed_is_accepted_but_arming_is_refused():
+    """PX4 v1.15 (measured on the real SIH): disarmed, DO_SET_MODE(OFFBOARD) is the user's intention and is
+    ACCEPTED without a setpoint stream; arming there is TEMPORARILY_REJECTED until a setpoint arrives."""
     sim = Sim()
+    assert ack_of(sim.command(176, 1, 6, 0)).result == ACCEPTED
+    assert sim.heartbeat().custom_mode == OFFBOARD
+    out = sim.command(400, 1)
+    assert ack_of(out).result == TEMP_REJ and not sim.ap.armed
+    assert "no offboard signal" in out.rejected
+    sim.send(rates_setpoint(thrust=0.0))
+    sim.run(0.05)
+    assert ack_of(sim.command(400, 1)).result == ACCEPTED
+
+
+def test_offboard_refused_without_stream_when_flying():
+    sim = Sim(airborne=True)  # armed in Hold
     out = sim.command(176, 1, 6, 0)
     assert ack_of(out).result == TEMP_REJ
     assert "Switching to Offboard is currently not possible" in sim.statustexts()
@@ -23,28 +37,29 @@ def test_offboard_refused_without_stream():
 
 
 def test_offboard_accepted_after_a_single_setpoint_younger_than_com_of_loss_t():
-    sim = Sim()
+    sim = Sim(airborne=True)
     sim.send(rates_setpoint(thrust=0.0))
-    sim.run(1.05)  # older than COM_OF_LOSS_T (1 s): no signal
+    sim.run(0.55)  # older than COM_OF_LOSS_T (0.5 s on the real SIH): no signal
     assert ack_of(sim.command(176, 1, 6, 0)).result == TEMP_REJ
-    sim.send(rates_setpoint(thrust=0.0))  # ONE fresh setpoint is enough on PX4 v1.15 (MAVSDK's usual flow)
+    h = sim.vehicle.hover_throttle()
+    sim.send(rates_setpoint(thrust=h))  # ONE fresh setpoint is enough on PX4 v1.15 (MAVSDK's usual flow)
     sim.run(0.05)
     out = sim.command(176, 1, 6, 0)
     assert ack_of(out).result == ACCEPTED
     hb = sim.heartbeat()
     assert hb.custom_mode == OFFBOARD
     assert hb.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    assert hb.base_mode == 1  # disarmed body-rate offboard: no STABILIZE/GUIDED/AUTO bits (protocol.md section 4)
+    assert hb.base_mode == 1 | mav.MAV_MODE_FLAG_SAFETY_ARMED  # body-rate offboard: no STABILIZE/GUIDED/AUTO
 
 
 def test_offboard_signal_is_the_age_of_the_last_setpoint_against_com_of_loss_t():
-    sim = Sim(params={"COM_OF_LOSS_T": 0.5})  # the real SIH airframe's value
+    sim = Sim(airborne=True, params={"COM_OF_LOSS_T": 1.0})
     sim.send(rates_setpoint(thrust=0.0))
-    sim.run(0.6)
-    assert ack_of(sim.command(176, 1, 6, 0)).result == TEMP_REJ  # 0.6 s old > 0.5 s
+    sim.run(1.1)
+    assert ack_of(sim.command(176, 1, 6, 0)).result == TEMP_REJ  # 1.1 s old > 1 s
     sim.send(rates_setpoint(thrust=0.0))
-    sim.run(0.4)
-    assert ack_of(sim.command(176, 1, 6, 0)).result == ACCEPTED  # 0.4 s old
+    sim.run(0.9)
+    assert ack_of(sim.command(176, 1, 6, 0)).result == ACCEPTED  # 0.9 s old
 
 
 def test_packed_custom_mode_in_param2_acks_accepted_and_changes_nothing():

@@ -114,9 +114,9 @@ def _loss(action, **kw):
     sim.run(0.5)
     sim.stop_streams()
     t_stop = sim.t
-    sim.run(0.9)
-    assert sim.heartbeat().custom_mode == OFFBOARD  # not yet: COM_OF_LOSS_T = 1 s
-    sim.run(0.3)
+    sim.run(0.4)
+    assert sim.heartbeat().custom_mode == OFFBOARD  # not yet: COM_OF_LOSS_T = 0.5 s (the real SIH's value)
+    sim.run(0.2)
     return sim, t_stop
 
 

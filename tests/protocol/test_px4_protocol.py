@@ -155,7 +155,7 @@ def test_param_request_list():
 def test_param_read_by_name_and_index_and_types():
     sim = Sim()
     (pv,) = _values(sim.send(mav.MAVLink_param_request_read_message(1, 1, b"COM_OF_LOSS_T", -1)))
-    assert pv.param_value == pytest.approx(1.0) and pv.param_type == mav.MAV_PARAM_TYPE_REAL32
+    assert pv.param_value == pytest.approx(0.5) and pv.param_type == mav.MAV_PARAM_TYPE_REAL32  # as the real SIH
     (pv,) = _values(sim.send(mav.MAVLink_param_request_read_message(1, 1, b"MAV_TYPE", -1)))
     assert pv.param_type == mav.MAV_PARAM_TYPE_INT32 and bytewise_to_int(pv.param_value) == 2
     (hover,) = _values(sim.send(mav.MAVLink_param_request_read_message(1, 1, b"MPC_THR_HOVER", -1)))
@@ -168,10 +168,10 @@ def test_param_read_by_name_and_index_and_types():
 
 def test_param_set_echo_and_errors():
     sim = Sim()
-    out = sim.send(mav.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", 0.5, mav.MAV_PARAM_TYPE_REAL32))
+    out = sim.send(mav.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", 0.8, mav.MAV_PARAM_TYPE_REAL32))
     (pv,) = _values(out)
-    assert pv.param_value == pytest.approx(0.5) and out.replies[0].link is None  # broadcast echo
-    assert sim.ap.params["COM_OF_LOSS_T"] == pytest.approx(0.5)
+    assert pv.param_value == pytest.approx(0.8) and out.replies[0].link is None  # broadcast echo
+    assert sim.ap.params["COM_OF_LOSS_T"] == pytest.approx(0.8)
     out = sim.send(mav.MAVLink_param_set_message(1, 1, b"COM_OBL_RC_ACT", float_bits(4), mav.MAV_PARAM_TYPE_INT32))
     assert bytewise_to_int(_values(out)[0].param_value) == 4 and sim.ap.params["COM_OBL_RC_ACT"] == 4
     # wrong type: PX4 answers nothing and keeps the value
