@@ -560,7 +560,8 @@ class ArduPilotAutopilot(CoreAutopilot):
         g = self._g
         if not g["timed_out"] and now - g["last"] > self._guid_timeout():
             # GUID_TIMEOUT: level (keep the target's yaw), zero rates, climb-rate control at 0 m/s
-            g.update(q=level_quat(yaw_of(g["q"])), w=np.zeros(3), climb=0.0, use_thrust=False, timed_out=True)
+            g.update(q=level_quat(yaw_of(g["q"])), w=np.zeros(3), w_t=np.zeros(3), climb=0.0, use_thrust=False,
+                     timed_out=True)
             self.vctl.reset(s)
         demand = g["thrust"] > 0.0 if g["use_thrust"] else g["climb"] > 0.0
         if self.landed and not demand:
@@ -568,10 +569,38 @@ class ArduPilotAutopilot(CoreAutopilot):
             g["q"] = level_quat(yaw_of(s.q))
             self.vctl.reset(s)
             return
-        g["q"] = integrate_attitude(g["q"], g["w"], dt)
-        rates = attitude_rates(s.q, g["q"], self._att_gains(), self._rate_max(), g["w"])
+        w_t = self._shape_rates(g, dt)
+        g["q"] = integrate_attitude(g["q"], w_t, dt)
+        rates = attitude_rates(s.q, g["q"], self._att_gains(), self._rate_max(), w_t)
         thrust = max(0.0, g["thrust"]) if g["use_thrust"] else self.vctl.update(g["climb"], s, dt)
         self._command(rates, thrust, g["q"], 0 if g.get("att_given") else 128)
+
+    def _shape_rates(self, g: dict, dt: float) -> np.ndarray:
+        """ArduCopter's rate-input shaping (AC_AttitudeControl input_rate_bf_roll_pitch_yaw with rate
+        feed-forward): the body-rate target moves towards the command at (command - target) / ATC_INPUT_TC,
+        limited to ATC_ACCEL_R/P/Y_MAX, then to ATC_RATE_R/P/Y_MAX (0 = no limit).  The attitude target integrates
+        the shaped rate, which is also the attitude loop's feed-forward."""
+        p = self.params
+        cmd = np.asarray(g["w"], dtype=float)
+        w_t = g.get("w_t")
+        if w_t is None:
+            w_t = np.zeros(3)
+        tc = max(float(p["ATC_INPUT_TC"]), dt)
+        acc = (cmd - w_t) / tc
+        for i, name in enumerate(("ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "ATC_ACCEL_Y_MAX")):
+            lim = math.radians(float(p[name]) / 100.0)
+            if lim > 0.0:
+                acc[i] = min(lim, max(-lim, acc[i]))
+        step = acc * dt
+        over = np.abs(step) > np.abs(cmd - w_t)  # do not overshoot the command within one step
+        step[over] = (cmd - w_t)[over]
+        w_t = w_t + step
+        for i, name in enumerate(("ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX")):
+            lim = math.radians(float(p[name]))
+            if lim > 0.0:
+                w_t[i] = min(lim, max(-lim, w_t[i]))
+        g["w_t"] = w_t
+        return w_t
 
     def _rtl_tick(self, s) -> None:
         nav, p = self.nav, self.params

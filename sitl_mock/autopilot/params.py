@@ -384,6 +384,17 @@ def ardupilot_param_defs(vehicle) -> list[ParamDef]:
         ParamDef("ATC_ANG_RLL_P", REAL32, 4.5, 0.0, 12.0, "attitude P (GUIDED angle control, navigator)"),
         ParamDef("ATC_ANG_PIT_P", REAL32, 4.5, 0.0, 12.0, "attitude P (GUIDED angle control, navigator)"),
         ParamDef("ATC_ANG_YAW_P", REAL32, 4.5, 0.0, 12.0, "attitude P (GUIDED angle control, navigator)"),
+        # GUIDED body-rate input shaping, defaults read from the real ArduCopter SITL (PARAM_REQUEST_READ)
+        ParamDef("ATC_ACCEL_R_MAX", REAL32, 110000.0, 0.0, 180000.0, "roll rate-target acceleration limit (0 off)",
+                 "cdeg/s^2"),
+        ParamDef("ATC_ACCEL_P_MAX", REAL32, 110000.0, 0.0, 180000.0, "pitch rate-target acceleration limit (0 off)",
+                 "cdeg/s^2"),
+        ParamDef("ATC_ACCEL_Y_MAX", REAL32, 27000.0, 0.0, 72000.0, "yaw rate-target acceleration limit (0 off)",
+                 "cdeg/s^2"),
+        ParamDef("ATC_RATE_R_MAX", REAL32, 0.0, 0.0, 1080.0, "roll rate-target limit (0 off)", "deg/s"),
+        ParamDef("ATC_RATE_P_MAX", REAL32, 0.0, 0.0, 1080.0, "pitch rate-target limit (0 off)", "deg/s"),
+        ParamDef("ATC_RATE_Y_MAX", REAL32, 0.0, 0.0, 1080.0, "yaw rate-target limit (0 off)", "deg/s"),
+        ParamDef("ATC_INPUT_TC", REAL32, 0.15, 0.0, 1.0, "input time constant of the rate-target shaping", "s"),
         ParamDef("PSC_VELZ_P", REAL32, 5.0, 1.0, 8.0, "vertical velocity P of the climb-rate controller"),
         ParamDef("BATT_CAPACITY", INT32, 10000, 0, 1000000, "battery model: capacity", "mAh"),
     ]

@@ -112,10 +112,11 @@ def test_thrust_is_thrust_with_guid_options_bit_3():
 def test_body_rates_integrate_and_zero_rates_hold_the_tilt():
     sim = _guided_flying()
     _fly(sim, 0.5, 1.0, roll=0.3, mask=128)
+    _fly(sim, 0.5, 1.0, mask=128)  # zero rates: the shaped rate target decays (ATC_INPUT_TC), then ...
     roll = math.degrees(sim.euler[0])
-    assert roll == pytest.approx(17.2, abs=2.5)  # 0.3 rad/s for 1 s
+    assert roll == pytest.approx(17.2, abs=2.0)  # 0.3 rad/s for 1 s (the real ArduCopter: 17.1 deg)
     _fly(sim, 0.5, 1.0, mask=128)
-    assert math.degrees(sim.euler[0]) == pytest.approx(roll, abs=2.0)  # zero rates: the tilt stays
+    assert math.degrees(sim.euler[0]) == pytest.approx(roll, abs=1.0)  # ... the tilt stays: no levelling
 
 
 def test_partial_rate_mask_is_rejected_and_guided_holds():
@@ -176,3 +177,21 @@ def test_nan_in_setpoint_rejected_without_effect():
     assert out.rejected and sim.ap._g.get("sub") == before.get("sub")
     sim.run(0.5)
     assert sim.state.is_finite()
+
+
+def test_body_rate_commands_are_shaped_by_atc_accel_max_and_input_tc():
+    """ArduCopter shapes GUIDED body-rate inputs: the rate target follows the command with ATC_INPUT_TC and at
+    most ATC_ACCEL_Y_MAX (27000 cdeg/s^2 = 4.7 rad/s^2, the real SITL's default): a 2 rad/s yaw step needs
+    > 0.4 s, where the rate loop alone would follow in < 0.1 s."""
+    sim = _guided_flying()
+    assert sim.ap.params["ATC_ACCEL_Y_MAX"] == 27000.0 and sim.ap.params["ATC_INPUT_TC"] == pytest.approx(0.15)
+    _fly(sim, 0.5, 0.2, yaw=2.0)
+    r_02 = sim.state.w[2]
+    assert r_02 < math.radians(270.0) * 0.2 + 0.1  # acceleration-limited ramp
+    _fly(sim, 0.5, 1.5, yaw=2.0)
+    assert sim.state.w[2] == pytest.approx(2.0, abs=0.15)  # ... that reaches the command
+    # the limit off (0): only the input time constant shapes the step, which is then much faster
+    fast = _guided_flying()
+    assert fast.ap.params.set("ATC_ACCEL_Y_MAX", 0.0)[0]
+    _fly(fast, 0.5, 0.2, yaw=2.0)
+    assert fast.state.w[2] > r_02 + 0.3
