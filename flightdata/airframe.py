@@ -85,6 +85,9 @@ class VehicleParams:
     rate_loop: RateLoopParams | None = None
     cog_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # centre of gravity from the rotors' centre, FRD
     angular_drag_n_m_s_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)  # rotational damping, body axes
+    # what the autopilot's estimator publishes on this vehicle (keyword arguments of the mock's EstimatorModel,
+    # e.g. the real SIH's EKF2 noise); None: the mock's default
+    estimator: dict | None = None
 
     @property
     def ideal(self) -> bool:
@@ -111,10 +114,26 @@ def _nonneg3(sec: Section, key: str) -> list[float]:
     return v
 
 
+ESTIMATOR_KEYS = ("rate_hz", "delay_s", "pos_noise_m", "pos_walk_m", "pos_walk_tau_s", "vel_noise_m_s",
+                  "vel_walk_m_s", "vel_walk_tau_s", "att_noise_rad")
+
+
+def _estimator(sec: Section) -> dict:
+    """The vehicle's estimator output model (sitl_mock/estimator.py), every value >= 0 (time constants > 0)."""
+    sec.check_keys(set(ESTIMATOR_KEYS) | {"gyro_noise_rad_s"})
+    out: dict = {}
+    for k in ESTIMATOR_KEYS:
+        if sec.has(k):
+            out[k] = sec.positive(k) if k in ("rate_hz", "pos_walk_tau_s", "vel_walk_tau_s") else sec.number(k, lo=0.0)
+    if sec.has("gyro_noise_rad_s"):
+        out["gyro_noise_rad_s"] = tuple(_nonneg3(sec, "gyro_noise_rad_s"))
+    return out
+
+
 def vehicle_from_section(sec: Section) -> VehicleParams:
     sec.check_keys(
         {"name", "mass_kg", "inertia_kg_m2", "gravity_m_s2", "drag_n_s_m", "ground_z_m", "physics_hz",
-         "motors", "rate_loop", "description", "cog_offset_m", "angular_drag_n_m_s_rad"}
+         "motors", "rate_loop", "description", "cog_offset_m", "angular_drag_n_m_s_rad", "estimator"}
     )
     motors = None
     if sec.has("motors"):
@@ -170,6 +189,7 @@ def vehicle_from_section(sec: Section) -> VehicleParams:
         rate_loop=rate,
         cog_offset_m=_tuple3(sec, "cog_offset_m", [0.0, 0.0, 0.0]),  # type: ignore[arg-type]
         angular_drag_n_m_s_rad=tuple(_nonneg3(sec, "angular_drag_n_m_s_rad")),  # type: ignore[arg-type]
+        estimator=_estimator(sec.section("estimator")) if sec.has("estimator") else None,
     )
 
 

@@ -298,9 +298,10 @@ class ServerConfig:
     autopilot_hz: float | None = None  # None: the rate-loop rate (physics rate on an ideal plant); lockstep: its rate
     status_interval_s: float = 10.0  # wall seconds between summary log lines (0: never)
     trace_states: bool = False  # record (now, true state vector) after every tick in MockServer.trace
-    # what the autopilot's estimator publishes: rate, delay, noise and boot phase measured on the real PX4 SIH
-    # (sitl_mock/estimator.py); EstimatorModel.ideal() gives the state as it is at every step
-    estimator: EstimatorModel | None = field(default_factory=EstimatorModel.px4_sih)
+    # what the autopilot's estimator publishes (sitl_mock/estimator.py): None = EstimatorModel.px4_sih() (rate,
+    # noise and boot phase measured on the real PX4 SIH) with the vehicle file's `estimator:` values over it;
+    # EstimatorModel.ideal() gives the state as it is at every step
+    estimator: EstimatorModel | None = None
 
     def validate(self) -> None:
         def bad(name, why):
@@ -327,8 +328,11 @@ def _default_factory(cfg: ServerConfig):
     def make(vehicle, sysid, compid, params):
         from sitl_mock.autopilot import make_autopilot
         kw: dict[str, Any] = {"sysid": sysid, "compid": compid, "params": dict(params)}
-        if cfg.estimator is not None:
-            model = dataclasses.replace(cfg.estimator, seed=cfg.estimator.seed + cfg.seed)
+        model = cfg.estimator
+        if model is None:
+            model = dataclasses.replace(EstimatorModel.px4_sih(), **(vehicle.params.estimator or {}))
+        if model is not None:
+            model = dataclasses.replace(model, seed=model.seed + cfg.seed)
             kw["estimator"] = model
             if cfg.personality == "ardupilot":
                 kw["position_ready_s"] = model.boot_s

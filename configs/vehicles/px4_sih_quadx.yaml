@@ -12,6 +12,9 @@ gravity_m_s2: 9.80665                   # CONSTANTS_ONE_G
 drag_n_s_m: [1.0, 1.0, 1.0]             # SIH_KDV: SIH's aerodynamic force is -KDV v (isotropic, so body = world)
 angular_drag_n_m_s_rad: [0.025, 0.025, 0.025]  # SIH_KDW: SIH's aerodynamic moment is -KDW w
 ground_z_m: 0.0                         # the vehicle boots on the ground at the EKF origin (local z = 0)
+estimator:                              # what EKF2 publishes on the SIH (sitl_mock/estimator.py; the rest: its defaults)
+  vel_walk_m_s: 0.12                    # velocity error wander: 3-13 cm/s measured at rest, 0.1-0.33 m/s of
+                                        # d(position)/dt - velocity in flight (docs/setup.md): the error the app sees
 physics_hz: 1000
 motors:
   arm_length_m: 0.2828                  # SIH_L_ROLL = SIH_L_PITCH = 0.2 m moment arm; quad-X arms at 45 deg: 0.2 * sqrt(2)

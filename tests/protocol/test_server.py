@@ -115,7 +115,8 @@ def test_pymavlink_client_arms_and_disarms_with_acks():
         ack = _command(c, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # during the estimator's boot phase
         assert ack is not None and ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED, ack
         deadline = time.monotonic() + 5.0
-        while srv.now < srv.config.estimator.boot_s + 0.05 and time.monotonic() < deadline:
+        boot_s = srv.call(lambda: srv.autopilot.estimator.m.boot_s)
+        while srv.now < boot_s + 0.05 and time.monotonic() < deadline:
             time.sleep(0.05)
         ack = _command(c, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # GPS fused: arming possible
         assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED

@@ -111,3 +111,23 @@ def test_ardupilot_refuses_arming_until_the_ekf_uses_gps_with_the_real_texts():
     assert ack_of(sim.command(400, 1)).result == 0 and "Arming motors" in sim.statustexts()
     assert ack_of(sim.command(22, 0, 0, 0, 0, 0, 0, 5.0)).result == 0  # NAV_TAKEOFF in GUIDED climbs
     assert sim.run(8.0, until=lambda s: s.height > 4.8)
+
+
+def test_vehicle_file_carries_its_estimator_and_bad_values_name_the_field(tmp_path):
+    import yaml
+
+    from flightdata.airframe import load_vehicle
+    from flightdata.config import ConfigError
+    from sitl_mock.server import MockServer, ServerConfig
+
+    root = Path(__file__).resolve().parents[2]
+    sih = load_vehicle(root / "configs/vehicles/px4_sih_quadx.yaml")
+    assert sih.estimator == {"vel_walk_m_s": 0.12}
+    srv = MockServer(ServerConfig(vehicle=sih, links=["udpin://127.0.0.1:0"], status_interval_s=0))
+    assert srv.autopilot.estimator.m.vel_walk_m_s == 0.12 and srv.autopilot.estimator.m.rate_hz == 125.0
+    data = yaml.safe_load((root / "configs/vehicles/px4_sih_quadx.yaml").read_text())
+    data["estimator"]["pos_walk_tau_s"] = 0
+    bad = tmp_path / "v.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=r"estimator.pos_walk_tau_s: must be > 0"):
+        load_vehicle(bad)
