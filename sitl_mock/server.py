@@ -1128,7 +1128,9 @@ class MockServer:
         return 0
 
     def __enter__(self) -> "MockServer":
-        return self.start_in_thread()
+        """``with MockServer(cfg) as srv`` starts it; ``with MockServer(cfg).start_in_thread(...) as srv`` (a
+        longer start timeout) uses the running one."""
+        return self if self._thread is not None else self.start_in_thread()
 
     def __exit__(self, *exc) -> None:
         self.stop()

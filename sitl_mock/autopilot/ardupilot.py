@@ -105,6 +105,12 @@ class ArduPilotAutopilot(CoreAutopilot):
         self.position_ready_s = float(position_ready_s)
         self._pos_announced = False
         self._next_prearm = 30.0
+        from sitl_mock.autopilot.mission import MissionStore
+        lat, lon = self.geo.lat_lon(self.home)
+        self.missions = MissionStore(home_item={  # ArduCopter's mission always holds home as item 0 (measured)
+            "frame": mav.MAV_FRAME_GLOBAL, "command": mav.MAV_CMD_NAV_WAYPOINT, "autocontinue": 1,
+            "params": (0.0, 0.0, 0.0, 0.0), "x": int(round(lat * 1e7)), "y": int(round(lon * 1e7)),
+            "z": float(self.geo.alt(self.home))})
         self.mode = STABILIZE
         self._active: tuple | None = None
         self._reenter = True

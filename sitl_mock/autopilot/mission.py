@@ -37,9 +37,12 @@ class MissionStore:
     KINDS = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT",
              "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_ACK", "MISSION_SET_CURRENT")
 
-    def __init__(self, capacity: int = 500):
+    def __init__(self, capacity: int = 500, home_item=None):
+        """home_item: ArduPilot keeps home as mission item 0 (a MISSION_ITEM_INT field dict), also after a
+        clear; None: PX4 (an empty mission after boot)."""
         self.capacity = capacity
-        self.items: dict[int, list] = {0: [], 1: [], 2: []}
+        self.home_item = home_item
+        self.items: dict[int, list] = {0: [] if home_item is None else [home_item], 1: [], 2: []}
         self._up: dict[int, _Upload] = {}
         self.current = 0
 
@@ -94,7 +97,7 @@ class MissionStore:
                                                          it["autocontinue"], *it["params"], it["x"], it["y"],
                                                          it["z"], mtype)]
         if kind == "MISSION_CLEAR_ALL":
-            self.items[mtype] = []
+            self.items[mtype] = [self.home_item] if (mtype == 0 and self.home_item is not None) else []
             self._up.pop(mtype, None)
             return [ack(mav.MAV_MISSION_ACCEPTED)]
         if kind == "MISSION_SET_CURRENT":

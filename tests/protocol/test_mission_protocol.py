@@ -18,6 +18,13 @@ def _item(seq, x=0, y=0, z=10.0, cmd=mav.MAV_CMD_NAV_WAYPOINT):
                                                 0, 0, 0, float("nan"), x, y, z, 0)
 
 
+def test_ardupilot_mission_holds_home_as_item_0():
+    sim = Sim("ardupilot")
+    assert _replies(sim.send(mav.MAVLink_mission_request_list_message(1, 1, 0)), "MISSION_COUNT")[0].count == 1
+    home = _replies(sim.send(mav.MAVLink_mission_request_int_message(1, 1, 0, 0)), "MISSION_ITEM_INT")[0]
+    assert home.seq == 0 and home.x == pytest.approx(-35.363261e7, abs=2)
+
+
 @pytest.mark.parametrize("personality", ["px4", "ardupilot"])
 def test_upload_download_clear(personality):
     sim = Sim(personality)
@@ -37,7 +44,8 @@ def test_upload_download_clear(personality):
     assert bad[0].type == mav.MAV_MISSION_INVALID_SEQUENCE
     clr = _replies(sim.send(mav.MAVLink_mission_clear_all_message(1, 1, 0)), "MISSION_ACK")
     assert clr[0].type == mav.MAV_MISSION_ACCEPTED
-    assert _replies(sim.send(mav.MAVLink_mission_request_list_message(1, 1, 0)), "MISSION_COUNT")[0].count == 0
+    left = _replies(sim.send(mav.MAVLink_mission_request_list_message(1, 1, 0)), "MISSION_COUNT")[0].count
+    assert left == (0 if personality == "px4" else 1)  # ArduCopter keeps home as item 0 (measured)
     # an item outside an upload, and another system's upload: NACK / nothing
     assert _replies(sim.send(_item(0)), "MISSION_ACK")[0].type == mav.MAV_MISSION_INVALID_SEQUENCE
     assert not sim.send(mav.MAVLink_mission_count_message(42, 1, 2, 0)).replies
