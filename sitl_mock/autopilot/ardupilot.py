@@ -105,6 +105,12 @@ class ArduPilotAutopilot(CoreAutopilot):
         self.position_ready_s = float(position_ready_s)
         self._pos_announced = False
         self._next_prearm = 30.0
+        from sitl_mock.autopilot.mission import MissionStore
+        lat, lon = self.geo.lat_lon(self.home)
+        self.missions = MissionStore(home_item={  # ArduCopter's mission always holds home as item 0 (measured)
+            "frame": mav.MAV_FRAME_GLOBAL, "command": mav.MAV_CMD_NAV_WAYPOINT, "autocontinue": 1,
+            "params": (0.0, 0.0, 0.0, 0.0), "x": int(round(lat * 1e7)), "y": int(round(lon * 1e7)),
+            "z": float(self.geo.alt(self.home))})
         self.mode = STABILIZE
         self._active: tuple | None = None
         self._reenter = True
@@ -335,6 +341,8 @@ class ArduPilotAutopilot(CoreAutopilot):
             result = self._set_mode(LAND, now, out)
         elif c == CMD_NAV_RTL:
             result = self._set_mode(RTL, now, out)
+        elif c == 192:  # MAV_CMD_DO_REPOSITION
+            result = self._cmd_reposition(cmd, now, out)
         elif c == CMD_SET_MESSAGE_INTERVAL:
             result, intervals, why = self.intervals.set_interval(cmd, source, px4_strict=False)
             out.intervals.extend(intervals)
@@ -422,6 +430,25 @@ class ArduPilotAutopilot(CoreAutopilot):
             self._reenter = True
         return ACCEPTED
 
+    def _cmd_reposition(self, cmd: Cmd, now: float, out: Outcome) -> int:
+        """DO_REPOSITION: ArduCopter flies GUIDED to the target (switching to GUIDED with the change-mode flag);
+        FAILED when disarmed or without a position estimate (not checked against the real autopilot in flight)."""
+        if not self.armed or not self.position_ok(now) or self.landed:
+            out.rejected = "DO_REPOSITION: needs an armed, flying vehicle with a position estimate"
+            return FAILED
+        change = math.isfinite(cmd.p[2]) and (int(cmd.p[2]) & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
+        if self.mode != GUIDED:
+            if not change:
+                out.rejected = "DO_REPOSITION outside GUIDED without the change-mode flag"
+                return FAILED
+            if self._set_mode(GUIDED, now, out) != ACCEPTED:
+                return FAILED
+        s = self._estimate(now)
+        tgt = self.reposition_target(cmd, s)
+        self._g = {"sub": "pos", "last": now, "reposition": tgt}
+        self.nav.goto(tgt)
+        return ACCEPTED
+
     def _cmd_takeoff(self, cmd: Cmd, now: float, out: Outcome) -> int:
         alt = cmd.p[7]
         if not math.isfinite(alt):
@@ -468,8 +495,11 @@ class ArduPilotAutopilot(CoreAutopilot):
             nav.hold(s)
         elif m == GUIDED:
             if self._g.get("sub") not in ("angle", "takeoff", "vel"):  # keep what arrived before this step
+                target = self._g.get("reposition")
                 self._g = {"sub": "pos"}
                 nav.hold(s)
+                if target is not None:  # DO_REPOSITION that switched to GUIDED
+                    nav.goto(target)
         elif m == GUIDED_NOGPS:
             if self._g.get("sub") != "angle":
                 self._start_angle(s, now)
@@ -536,7 +566,8 @@ class ArduPilotAutopilot(CoreAutopilot):
         g = self._g
         if not g["timed_out"] and now - g["last"] > self._guid_timeout():
             # GUID_TIMEOUT: level (keep the target's yaw), zero rates, climb-rate control at 0 m/s
-            g.update(q=level_quat(yaw_of(g["q"])), w=np.zeros(3), climb=0.0, use_thrust=False, timed_out=True)
+            g.update(q=level_quat(yaw_of(g["q"])), w=np.zeros(3), w_t=np.zeros(3), climb=0.0, use_thrust=False,
+                     timed_out=True)
             self.vctl.reset(s)
         demand = g["thrust"] > 0.0 if g["use_thrust"] else g["climb"] > 0.0
         if self.landed and not demand:
@@ -544,10 +575,38 @@ class ArduPilotAutopilot(CoreAutopilot):
             g["q"] = level_quat(yaw_of(s.q))
             self.vctl.reset(s)
             return
-        g["q"] = integrate_attitude(g["q"], g["w"], dt)
-        rates = attitude_rates(s.q, g["q"], self._att_gains(), self._rate_max(), g["w"])
+        w_t = self._shape_rates(g, dt)
+        g["q"] = integrate_attitude(g["q"], w_t, dt)
+        rates = attitude_rates(s.q, g["q"], self._att_gains(), self._rate_max(), w_t)
         thrust = max(0.0, g["thrust"]) if g["use_thrust"] else self.vctl.update(g["climb"], s, dt)
         self._command(rates, thrust, g["q"], 0 if g.get("att_given") else 128)
+
+    def _shape_rates(self, g: dict, dt: float) -> np.ndarray:
+        """ArduCopter's rate-input shaping (AC_AttitudeControl input_rate_bf_roll_pitch_yaw with rate
+        feed-forward): the body-rate target moves towards the command at (command - target) / ATC_INPUT_TC,
+        limited to ATC_ACCEL_R/P/Y_MAX, then to ATC_RATE_R/P/Y_MAX (0 = no limit).  The attitude target integrates
+        the shaped rate, which is also the attitude loop's feed-forward."""
+        p = self.params
+        cmd = np.asarray(g["w"], dtype=float)
+        w_t = g.get("w_t")
+        if w_t is None:
+            w_t = np.zeros(3)
+        tc = max(float(p["ATC_INPUT_TC"]), dt)
+        acc = (cmd - w_t) / tc
+        for i, name in enumerate(("ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "ATC_ACCEL_Y_MAX")):
+            lim = math.radians(float(p[name]) / 100.0)
+            if lim > 0.0:
+                acc[i] = min(lim, max(-lim, acc[i]))
+        step = acc * dt
+        over = np.abs(step) > np.abs(cmd - w_t)  # do not overshoot the command within one step
+        step[over] = (cmd - w_t)[over]
+        w_t = w_t + step
+        for i, name in enumerate(("ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX")):
+            lim = math.radians(float(p[name]))
+            if lim > 0.0:
+                w_t[i] = min(lim, max(-lim, w_t[i]))
+        g["w_t"] = w_t
+        return w_t
 
     def _rtl_tick(self, s) -> None:
         nav, p = self.nav, self.params
