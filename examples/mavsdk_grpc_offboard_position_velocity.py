@@ -5,9 +5,11 @@ unchanged against real PX4 SITL and ``sitl-mock``.  It needs its own environment
 project pins shares the import name ``mavsdk``:
 
     python -m venv /tmp/mavsdk2 && /tmp/mavsdk2/bin/pip install "mavsdk>=2,<3"
-    /tmp/mavsdk2/bin/python examples/mavsdk_grpc_offboard_position_velocity.py [udp://127.0.0.1:14540]
+    /tmp/mavsdk2/bin/python examples/mavsdk_grpc_offboard_position_velocity.py [udp://:14540]
 
-(MAVSDK 2.x spells a listening UDP connection ``udp://HOST:PORT``; 3.x and later ``udpin://``.)
+(MAVSDK 2.x spells a listening UDP connection ``udp://:PORT``, which binds all interfaces; 3.x and later
+``udpin://HOST:PORT``.  ``udp://127.0.0.1:PORT`` does NOT listen on loopback in 2.x: connect() then waits
+forever for a vehicle, as measured with mavsdk 2.8.4 / mavsdk_server 2.12.10.)
 Flow: connect, wait until global/local position and home are ok, arm, set ONE setpoint, offboard.start(), fly,
 offboard.stop(), land, wait for disarm.  Exit status 0 when it landed and disarmed.
 """
@@ -83,4 +85,4 @@ async def run(url: str) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(asyncio.run(run(sys.argv[1] if len(sys.argv) > 1 else "udp://127.0.0.1:14540")))
+    sys.exit(asyncio.run(run(sys.argv[1] if len(sys.argv) > 1 else "udp://:14540")))

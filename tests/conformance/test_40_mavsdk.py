@@ -76,9 +76,22 @@ def _kill_group(proc) -> None:
     proc.wait()
 
 
+def _loopback_env() -> dict:
+    """MAVSDK 2.x's stock listening URL (udp://:PORT) binds every interface: where the SITL tree's
+    bind_loopback.so exists, preload it so that the example binds 127.0.0.1 only."""
+    env = dict(os.environ)
+    sys.path.insert(0, str(ROOT / "tools"))
+    from real_sitl import sitl_dir
+    so = sitl_dir() / "bind_loopback.so"
+    if so.exists():
+        env["LD_PRELOAD"] = f"{so} {env.get('LD_PRELOAD', '')}".strip()
+    return env
+
+
 def _run_example(python: str, example: Path, url: str, sample=None) -> tuple[subprocess.CompletedProcess, list]:
     proc = subprocess.Popen([python, "-u", str(example), url], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, start_new_session=True)  # own group: mavsdk_server dies with it
+                            text=True, start_new_session=True,  # own group: mavsdk_server dies with it
+                            env=_loopback_env())
     samples = []
     deadline = time.monotonic() + RUN_TIMEOUT_S
     try:
@@ -93,6 +106,10 @@ def _run_example(python: str, example: Path, url: str, sample=None) -> tuple[sub
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, ""), samples
 
 
+def _url(scheme: str, port: int) -> str:
+    return f"udpin://127.0.0.1:{port}" if scheme == "udpin" else f"udp://:{port}"
+
+
 def _fly(target, python: str, example: Path, scheme: str):
     if not target.px4:
         pytest.skip("the stock MAVSDK offboard example is a PX4 one")
@@ -100,10 +117,13 @@ def _fly(target, python: str, example: Path, scheme: str):
         from sitl_mock.server import MockServer, ServerConfig
         port = _free_udp_port()
         cfg = ServerConfig(personality="px4", links=[f"udpout://127.0.0.1:{port}"], status_interval_s=0)
-        with MockServer(cfg).start_in_thread(timeout=180.0) as srv:
+        srv = MockServer(cfg).start_in_thread(timeout=180.0)
+        try:
             ground = srv.call(lambda: float(srv.vehicle.true_state().p[2]))
-            res, zs = _run_example(python, example, f"{scheme}://127.0.0.1:{port}",
+            res, zs = _run_example(python, example, _url(scheme, port),
                                    sample=lambda: srv.call(lambda: float(srv.vehicle.true_state().p[2])))
+        finally:
+            srv.stop()
         heights = [ground - z for z in zs]
     else:
         target.wait_ready()
@@ -111,7 +131,7 @@ def _fly(target, python: str, example: Path, scheme: str):
         port = int(url.rsplit(":", 1)[1])
         target.link.close()  # PX4's offboard link sends to one port: the example's while it runs
         try:
-            res, _ = _run_example(python, example, f"{scheme}://127.0.0.1:{port}")
+            res, _ = _run_example(python, example, _url(scheme, port))
         finally:
             target.link = connect(url)
             target.link.heartbeat(10.0)
