@@ -51,15 +51,15 @@ async def run(url: str) -> int:
 
         print("-- go 0 m north, 0 m east, -5 m down")
         await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -5.0, 0.0))
-        await asyncio.sleep(8)
+        await asyncio.sleep(6)
 
         print("-- go 5 m north, 0 m east, -5 m down, yaw 90 deg")
         await offboard.set_position_ned(PositionNedYaw(5.0, 0.0, -5.0, 90.0))
-        await asyncio.sleep(6)
+        await asyncio.sleep(5)
 
         print("-- velocity: 1 m/s east")
         await offboard.set_velocity_ned(VelocityNedYaw(0.0, 1.0, 0.0, 90.0))
-        await asyncio.sleep(3)
+        await asyncio.sleep(2)
 
         print("-- velocity: 0.5 m/s up")
         await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, -0.5, 90.0))

@@ -107,6 +107,16 @@ class Target:
         raise AssertionError(f"{self.name}: not ready to arm {READY_TIMEOUT_S[self.kind]:g} s after start; "
                              f"STATUSTEXT: {self.link.statustexts()[-8:]}")
 
+    def wait_armable(self, timeout: float = 30.0) -> bool:
+        """Before each arm, as a client does (MAVSDK's health.is_armable): PX4's PREARM_CHECK health bit
+        again (after a landing real PX4 can report a health failure for a while); ArduCopter: ready()."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.ready():
+                return True
+            time.sleep(0.5)
+        return False
+
     # ---- the client's mode steps --------------------------------------------------------------------
     def set_mode(self, name: str):
         """DO_SET_MODE to OFFBOARD/GUIDED ("offboard"), Hold/GUIDED hold ("hold"); returns the ACK."""

@@ -88,6 +88,7 @@ def vehicle(target):
     target.request_streams()
     target.wait_ready()
     target.make_safe()
+    target.wait_armable()
     yield target
     target.make_safe()
 

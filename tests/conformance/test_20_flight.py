@@ -71,8 +71,9 @@ def _ensure_airborne(t, results, height):
             time.sleep(1.2)
             t.set_mode("offboard")
         assert t.wait_mode(t.mode_value("offboard"), 2.0), "PX4 did not show OFFBOARD"
+        m0 = link.mark()
         ack = t.arm()
-        assert ack is not None and ack.result == 0, f"arming in OFFBOARD: {ack}"
+        assert ack is not None and ack.result == 0, f"arming in OFFBOARD: {ack}; {link.statustexts(m0)}"
         # PX4 climbs to the position setpoint from the ground
         assert t.wait_height(lambda h: h > height - 0.4, 15.0) is not None, "offboard position climb failed"
     else:

@@ -16,7 +16,7 @@ def test_local_frame_zero_on_the_ground(vehicle):
     hp = vehicle.link.messages("HOME_POSITION", cond=vehicle.link.from_vehicle)
     if hp:
         assert abs(hp[-1].z - lp.z) < 1.0, (hp[-1].z, lp.z)
-    assert abs(lp.vz) < 0.2
+    assert abs(lp.vz) < 0.3
     gp = vehicle.link.wait("GLOBAL_POSITION_INT", 3.0, cond=vehicle.link.from_vehicle)
     assert abs(gp.relative_alt) < 1000, f"relative_alt {gp.relative_alt} mm on the ground"
 

@@ -127,6 +127,8 @@ def _fly(target, python: str, example: Path, scheme: str):
         heights = [ground - z for z in zs]
     else:
         target.wait_ready()
+        target.make_safe()
+        target.wait_armable()
         url = target.link.url
         port = int(url.rsplit(":", 1)[1])
         target.link.close()  # PX4's offboard link sends to one port: the example's while it runs
