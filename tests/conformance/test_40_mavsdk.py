@@ -141,7 +141,9 @@ def _fly(target, python: str, example: Path, scheme: str):
     assert res.returncode == 0 and "landed and disarmed" in res.stdout, res.stdout[-3000:]
     if heights is not None:
         top = max(heights)
-        assert 4.3 < top < 5.8, f"set_position_ned(0, 0, -5) flew to {top:.2f} m above the ground"
+        # a frame check: the local frame about the ground makes it 5 m (a 5 m frame offset made it 10 m);
+        # the overshoot is the mock's position control, not checked against real PX4 (no second listener)
+        assert 4.0 < top < 6.5, f"set_position_ned(0, 0, -5) flew to {top:.2f} m above the ground"
         assert heights[-1] < 0.2
     return res
 
