@@ -11,13 +11,14 @@ import pytest
 UNASKED = {"px4": ["GLOBAL_POSITION_INT", "SYS_STATUS", "LOCAL_POSITION_NED", "GPS_RAW_INT", "VFR_HUD",
                    "ATTITUDE_QUATERNION", "ODOMETRY", "HIGHRES_IMU", "EXTENDED_SYS_STATE"],
            "ardupilot": []}
-ALL = sorted(set(UNASKED["px4"]) | {"ATTITUDE"})
+# (ATTITUDE: real PX4 v1.15 sent it unasked in one run and not within 30 s in another: not claimed)
+ALL = sorted(UNASKED["px4"])
 
 
 @pytest.mark.parametrize("msg", ALL)
 def test_default_streams(target, msg):
     """What arrives before the client asks for anything.  PX4 v1.15's onboard link streams the state
-    (ATTITUDE_QUATERNION, not ATTITUDE); ArduCopter SITL's SERIAL0 sends none of these until asked (its SRx
+    (ATTITUDE_QUATERNION); ArduCopter SITL's SERIAL0 sends none of these until asked (its SRx
     rates are 0): a client must ask (SET_MESSAGE_INTERVAL, test_03)."""
     if target.notes.get("streams_requested"):
         pytest.skip("streams were already requested on this link")

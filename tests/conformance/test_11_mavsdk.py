@@ -14,6 +14,9 @@ Two MAVSDK-Python generations, both stock:
 On the mock the test starts its own PX4 mock (a link sending to the example's port) and samples the true
 height while the example flies: the example's ``set_position_ned(0, 0, -5)`` must fly 5 m above the ground.
 On real PX4 the conformance link steps aside for the example (PX4 sends its offboard link to one port).
+The module runs right after the ground tests, before the other flights: after a few landings the real PX4
+SIH on this loaded machine stayed "not armable" (MAVSDK health.is_armable false, "Arming denied: Resolve
+system health failures first") for minutes.
 """
 
 from __future__ import annotations
