@@ -35,8 +35,8 @@ controller:
     rate_max_rad_s: [3.84, 3.84, 3.491]                  # MC_*RATE_MAX
   gains:
     asmc:
-      c: 2.639                                           # w_p / (2 x 0.55)
-      k_s: 3.194                                         # 2 x 0.55 x w_p x m, w_p = (0.6 x rate-loop crossover - roll/pitch bandwidth) / (2 zeta + 1 / (2 zeta)) = 2.9 rad/s
+      c: 1.302                                           # w_p / (2 x 0.8)
+      k_s: 3.333                                         # 2 x 0.8 x w_p x m, w_p = roll/pitch bandwidth / 2 = 2.08 rad/s
       k_omega: 9.415                                     # torque output only (unused with output: rates)
       k_q: 9.415                                         # m g / (0.25 x roll/pitch bandwidth): coupling gain T/k_q = 0.25 x bandwidth
       k_beta: [8.333, 8.333, 3.274]                      # 2 x attitude bandwidth, at most 20
@@ -44,8 +44,8 @@ controller:
       alpha: 0                                           # inertia adaptation: torque output only
       s_max: 1                                           # [m/s] bound on |S| off the path
       coupling_max: 1                                    # [rad/s] bound on the coupling term
-      gamma_d: 2.55                                      # m (k_s / m / (2 x 1))^2: the estimate loop damped at 1
-      gamma_drag: 2.55                                   # gamma_d / (1 m/s)^2
+      gamma_d: 2.777                                     # m (k_s / m / (2 x 1))^2: the estimate loop damped at 1
+      gamma_drag: 2.777                                  # gamma_d / (1 m/s)^2
 thrust_model:
   max_thrust_n: 19.61                                    # m g / MPC_THR_HOVER (hover thrust m g at 0.5)
   curve_factor: 0                                        # the autopilot linearizes its motors (see the header)

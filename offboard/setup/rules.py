@@ -28,15 +28,8 @@ The rules, in order (SI units; "norm" is the autopilot's normalized command):
    at bandwidth lambda_i slews at most lambda_i r_i <= a_i, so the shaping never lags the command (the
    limit cycle of a yaw loop tuned for an instant rate response).
    k_beta_i = 2 lambda_i (beta = -k_beta q~, q~ ~ theta / 2), at most K_BETA_MAX.
-5. Position loop: from m S' = -k_s S and S = c e + e' the closed loop is e'' + (k_s/m) e' + (k_s/m) c e = 0;
-   with bandwidth w_p and damping zeta: k_s = 2 zeta w_p m [N s/m], c = w_p / (2 zeta) [1/s].
-   PX4: the rate command is k_beta q~ plus Omega_d, and Omega_d follows F_dot, which sees the attitude error
-   through the model acceleration with gain (k_s/m + c): the whole attitude-error-to-rate gain
-   k_beta/2 + k_s/m + c must stay below LAMBDA_SHARE x the rate-loop crossover (w_rp = min roll/pitch); the
-   position loop takes what k_beta leaves: k_s/m + c = LAMBDA_SHARE w_rp - lambda_rp, at zeta = ZETA_PX4
-   (a high c: the tracking error against an estimate whose velocity disagrees with its position by dv is
-   ~ dv / c).  ArduPilot (the slew limit, which the smooth Omega_d does not approach, is the constraint):
-   w_p = lambda_rp / N_POS, zeta = ZETA.
+5. Position loop: bandwidth w_p = min(lambda_roll, lambda_pitch) / N_POS, damping ZETA: the closed loop
+   e'' + (k_s/m) e' + (k_s/m) c e = 0 gives k_s = 2 ZETA w_p m [N s/m], c = w_p / (2 ZETA) [1/s].
 6. Coupling and adaptation: k_q = m g / (COUPLING lambda_rp) [N] so that the coupling gain T/k_q at hover is
    COUPLING lambda_rp; gamma = GAMMA_PER_KG m; mass bounds [m / 4, T_usable / g] without a mass guess (wide:
    the ASMC finds m_hat), [m / 2, min(2 m, T_usable / g)] with one, T_usable = HEADROOM x max thrust (the
@@ -62,9 +55,7 @@ IZZ_RATIO = 1.2  # I_zz / I_xx of a flat quad (reference: 0.030 / 0.025)
 HEADROOM = 0.9  # share of the maximum thrust a vehicle may need to hover (the heaviest m_hat: T_usable / g)
 N_SEP = 4.0  # rate-loop crossover / attitude bandwidth (PX4)
 N_POS = 2.0  # attitude bandwidth / position bandwidth
-ZETA = 0.8  # position-loop damping (ArduPilot)
-ZETA_PX4 = 0.55  # position-loop damping (PX4)
-LAMBDA_SHARE = 0.6  # PX4: total attitude-error-to-rate gain / rate-loop crossover
+ZETA = 0.8  # position-loop damping
 COUPLING = 0.25  # coupling gain T / k_q at hover, as a share of the roll/pitch attitude bandwidth
 GAMMA_PER_KG = 0.16  # mass adaptation gain per kg of nominal mass [s^3/m^2]: m_hat' = gamma S.h
 K_BETA_MAX = 20.0  # [1/s]: the ideal-plant value; above it the position loop, not the inner loop, limits
@@ -219,20 +210,10 @@ def design(autopilot: str, params: dict, *, mass_kg: float | None = None, name: 
 
     # 5. position loop
     lam_rp = min(lam[0], lam[1])
-    if px4:
-        zeta = ZETA_PX4
-        budget = LAMBDA_SHARE * min(w_in[0], w_in[1]) - lam_rp
-        _check(budget > 0.1 * lam_rp, f"rate-loop crossover {min(w_in[0], w_in[1]):.3g} rad/s leaves no room for a "
-               "position loop")
-        w_p = budget / (2.0 * zeta + 1.0 / (2.0 * zeta))
-        why = (f"w_p = ({LAMBDA_SHARE} x rate-loop crossover - roll/pitch bandwidth) / (2 zeta + 1 / (2 zeta)) "
-               f"= {w_p:.3g} rad/s")
-    else:
-        zeta = ZETA
-        w_p = lam_rp / N_POS
-        why = f"w_p = roll/pitch bandwidth / {N_POS:g} = {w_p:.3g} rad/s"
-    k_s = d.note("controller.gains.asmc.k_s", _r(2.0 * zeta * w_p * m), f"2 x {zeta} x w_p x m, {why}")
-    c = d.note("controller.gains.asmc.c", _r(w_p / (2.0 * zeta)), f"w_p / (2 x {zeta})")
+    w_p = lam_rp / N_POS
+    k_s = d.note("controller.gains.asmc.k_s", _r(2.0 * ZETA * w_p * m),
+                 f"2 x {ZETA} x w_p x m, w_p = roll/pitch bandwidth / {N_POS:g} = {w_p:.3g} rad/s")
+    c = d.note("controller.gains.asmc.c", _r(w_p / (2.0 * ZETA)), f"w_p / (2 x {ZETA})")
 
     # 6. coupling and adaptation
     k_q = d.note("controller.gains.asmc.k_q", _r(m * G / (COUPLING * lam_rp)),

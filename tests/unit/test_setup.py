@@ -61,11 +61,11 @@ def test_px4_attitude_bandwidth_per_axis_below_its_rate_loop():
     # the attitude loop stays below the rate loop on every axis: k_beta / 2 <= crossover / 4
     for k, w in zip(kb, (w_roll, w_roll, w_yaw)):
         assert k / 2 <= w / 4 * 1.001
-    # the whole attitude-error-to-rate gain (k_beta/2 + k_s/m + c, the position loop's share through Omega_d)
-    # is 0.6 x the rate-loop crossover, at position damping 0.55
+    # the position loop below the attitude loop
     c, k_s = gains(d)["c"], gains(d)["k_s"]
-    assert kb[0] / 2 + k_s / 1.0 + c == pytest.approx(0.6 * w_roll, rel=2e-3)
-    assert k_s / 1.0 / (2 * math.sqrt(k_s / 1.0 * c)) == pytest.approx(0.55, rel=2e-3)
+    w_p = 2 * 0.8 * c  # c = w_p / (2 zeta)
+    assert w_p == pytest.approx(kb[0] / 2 / 2, rel=2e-3)
+    assert k_s == pytest.approx(2 * 0.8 * w_p * 1.0, rel=2e-3)
 
 
 def test_px4_a_stiffer_rate_loop_allows_a_faster_attitude_loop_up_to_its_own_attitude_gain():
