@@ -240,3 +240,15 @@ def test_fly_refuses_a_mass_guess_with_a_config():
 
     with pytest.raises(ConfigError, match="--mass-kg"):
         load_fly_scenario(FlyOptions(config="configs/px4_sih.yaml", mass_kg=1.0))
+
+
+@pytest.mark.parametrize("kind", ["px4", "ardupilot"])
+def test_force_gains_scale_with_the_mass_guess_rate_gains_do_not(kind):
+    """k_s [N s/m], k_q [N], gamma, gamma_d [kg/s^2], gamma_drag scale with m; c and k_beta [1/s] do not."""
+    m = 2.5
+    g = gains(design(kind, stock(kind), mass_kg=m))
+    assert g["k_s"] == pytest.approx(4 * 0.8 ** 2 * g["c"] * m, rel=2e-3)  # k_s = 2 zeta w_p m, c = w_p / (2 zeta)
+    assert g["gamma"] == pytest.approx(0.16 * m, rel=2e-3)
+    assert g["gamma_d"] == pytest.approx(m * (g["k_s"] / m / 2) ** 2, rel=3e-3)
+    assert g["gamma_drag"] == pytest.approx(g["gamma_d"], rel=2e-3)
+    assert g["k_q"] == pytest.approx(m * G / (0.25 * g["k_beta"][0] / 2), rel=3e-3)
