@@ -108,7 +108,9 @@ def test_paper_mission_ardupilot_lockstep_sets_guid_options_waits_for_the_ekf_an
     ev = " | ".join(m["fly"]["events"])
     assert "GUID_OPTIONS 0 -> 8" in ev
     assert "mode GUIDED confirmed by HEARTBEAT" in ev
-    assert "Need Position Estimate" in ev  # arming refused until the EKF has a position, then retried
+    # the app waits for the EKF (EKF_STATUS_REPORT) before planning and arming, instead of being refused
+    assert "waiting for a valid, converged estimate (0 s): EKF_STATUS_REPORT" in ev
+    assert "estimate valid and converged after waiting" in ev and "arming refused" not in ev
     assert int(res.mock.server.autopilot.params["GUID_OPTIONS"]) & 8
 
 
