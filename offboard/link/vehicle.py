@@ -152,11 +152,22 @@ class MavlinkVehicle(VehicleEvents):
         self._ts_pending: dict[int, float] = {}
 
     # -- life cycle ---------------------------------------------------------------------------------------
-    async def open(self) -> "MavlinkVehicle":
+    async def open(self, refused_wait_s: float = 20.0) -> "MavlinkVehicle":
+        """Open the link; a TCP autopilot that is still starting (connection refused: ArduCopter SITL listens
+        ~1-2 s after its start) is retried for ``refused_wait_s`` wall seconds before the error is raised."""
         self._loop = asyncio.get_running_loop()
         self._changed = asyncio.Event()
-        await self.conn.open()
-        return self
+        end = time.monotonic() + refused_wait_s
+        while True:
+            try:
+                await self.conn.open()
+                return self
+            except ConnectionRefusedError:
+                if time.monotonic() >= end:
+                    raise ConnectionRefusedError(f"{self.url}: connection refused for {refused_wait_s:g} s (is the "
+                                                 "autopilot running and listening there?)") from None
+                log.info("%s: connection refused, retrying (autopilot starting?)", self.url)
+                await asyncio.sleep(0.5)
 
     async def close(self) -> None:
         await self.conn.close()
