@@ -16,7 +16,7 @@ from offboard.control.registry import make_controller
 from offboard.link.convert import decode_param_value
 from offboard.scenario import load_scenario, scenario_from_section
 from offboard.setup import design, render
-from offboard.setup.design import G
+from offboard.setup.rules import G
 from offboard.setup.files import parse_param_text
 
 DATA = Path(__file__).parent / "data"
@@ -40,7 +40,7 @@ def test_px4_thrust_model_and_limits_from_its_parameters():
     assert sc["thrust_model"]["max_thrust_n"] == pytest.approx(G / 0.5, rel=1e-3)
     lim = sc["controller"]["limits"]
     assert lim["thrust_n"][0] == pytest.approx(0.12 * G / 0.5, rel=1e-3)  # MPC_THR_MIN
-    assert lim["thrust_n"][1] == pytest.approx(0.9 * G / 0.5, rel=1e-3)  # 10 % left for attitude
+    assert lim["thrust_n"][1] == pytest.approx(1.0 * G / 0.5, rel=1e-3)  # MPC_THR_MAX
     assert lim["tilt_max_deg"] == 45.0  # MPC_TILTMAX_AIR
     assert lim["rate_max_rad_s"] == pytest.approx([math.radians(220), math.radians(220), math.radians(200)],
                                                   rel=1e-3)
@@ -85,8 +85,8 @@ def test_ardupilot_yaw_bandwidth_from_its_acceleration_limit():
     assert sc["thrust_model"]["max_thrust_n"] == pytest.approx(G / d.read["MOT_THST_HOVER"], rel=1e-3)
     assert sc["controller"]["limits"]["tilt_max_deg"] == 30.0  # ANGLE_MAX 3000 cdeg
     r = sc["controller"]["limits"]["rate_max_rad_s"]
-    # ATC_RATE_*_MAX = 0 (no limit) in the stock set: ACRO_RP_RATE / ACRO_Y_RATE are the limits
-    assert r == pytest.approx([math.radians(360), math.radians(360), math.radians(202.5)], rel=1e-3)
+    # ATC_RATE_*_MAX = 0 (no limit) in the stock set: ACRO_RP_RATE / ACRO_Y_RATE (360, 202.5 deg/s), at most 3 rad/s
+    assert r == pytest.approx([3.0, 3.0, 3.0], rel=1e-3)
     kb = gains(d)["k_beta"]
     a_rp, a_y = math.radians(1100), math.radians(270)  # ATC_ACCEL_R/P_MAX 110000, ATC_ACCEL_Y_MAX 27000 cdeg/s^2
     assert kb[0] == pytest.approx(2 * min(4.5, a_rp / r[0]), rel=2e-3)
@@ -114,7 +114,7 @@ def test_hover_thrust_is_the_hover_throttle_for_any_mass(kind, mass):
     uh = d.read["MPC_THR_HOVER" if kind == "px4" else "MOT_THST_HOVER"]
     assert tm.to_normalized(m * G) == pytest.approx(uh, rel=1e-3)
     lo, hi = sc["controller"]["bounds"]["mass_kg"]
-    assert lo < m <= hi and hi * G <= sc["controller"]["limits"]["thrust_n"][1] * 1.001
+    assert lo < m <= hi and hi * G <= 0.9 * sc["controller"]["limits"]["thrust_n"][1] * 1.001
     assert gains(d)["k_s"] / m == pytest.approx(gains(design(kind, stock(kind), mass_kg=m))["k_s"] / m)
 
 
@@ -240,3 +240,15 @@ def test_fly_refuses_a_mass_guess_with_a_config():
 
     with pytest.raises(ConfigError, match="--mass-kg"):
         load_fly_scenario(FlyOptions(config="configs/px4_sih.yaml", mass_kg=1.0))
+
+
+@pytest.mark.parametrize("kind", ["px4", "ardupilot"])
+def test_force_gains_scale_with_the_mass_guess_rate_gains_do_not(kind):
+    """k_s [N s/m], k_q [N], gamma, gamma_d [kg/s^2], gamma_drag scale with m; c and k_beta [1/s] do not."""
+    m = 2.5
+    g = gains(design(kind, stock(kind), mass_kg=m))
+    assert g["k_s"] == pytest.approx(4 * 0.8 ** 2 * g["c"] * m, rel=2e-3)  # k_s = 2 zeta w_p m, c = w_p / (2 zeta)
+    assert g["gamma"] == pytest.approx(0.16 * m, rel=2e-3)
+    assert g["gamma_d"] == pytest.approx(m * (g["k_s"] / m / 2) ** 2, rel=3e-3)
+    assert g["gamma_drag"] == pytest.approx(g["gamma_d"], rel=2e-3)
+    assert g["k_q"] == pytest.approx(m * G / (0.25 * g["k_beta"][0] / 2), rel=3e-3)
