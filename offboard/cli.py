@@ -118,7 +118,7 @@ def cmd_fly(args) -> int:
         print(f"offboard fly: interrupted ({exc}) during start-up: nothing was flown, no run folder kept",
               file=sys.stderr)
         return 143 if str(exc) == "SIGTERM" else 130
-    if args.report is not None:
+    if args.report is not None and res.metrics["fly"].get("run_dir"):
         from offboard.report import load_run, write_report
 
         log, meta = load_run(res.run_dir)
@@ -127,7 +127,7 @@ def cmd_fly(args) -> int:
         print(json.dumps(res.metrics, indent=None, sort_keys=True, default=str))
     else:
         print_summary(res.metrics)
-        if args.report is not None:
+        if res.metrics.get("report"):
             print(f"  report                             {res.metrics['report']}")
     return 0 if res.ok else (130 if res.metrics["fly"]["outcome"] == "aborted" else 1)
 

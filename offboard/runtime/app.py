@@ -751,7 +751,9 @@ def print_summary(m: dict, out=sys.stdout) -> None:
              ("flight time / wall time", f"{m['sim_time_s']:.1f} s mission / {m['wall_time_s']:.1f} s wall"
                                          + (f" ({m['realtime_factor']:.1f}x real time)" if m.get("realtime_factor")
                                             else "")),
-             ("run folder", f["run_dir"])]
+             ("start-up (command -> first setpoint)", _fmt(f.get("startup_s"), "s", 1)
+              + (f", controller kernels {f['kernels']}" if f.get("kernels") else "")),
+             ("run folder", f["run_dir"] or "none kept (nothing was flown)")]
     w = max(len(r[0]) for r in rows)
     for k, v in rows:
         print(f"  {k:<{w}}  {v}", file=out)
