@@ -1,13 +1,14 @@
 """Which implementation the numeric kernels run as: numba-compiled, or the same source as plain Python/numpy.
 
 Every kernel (``@njit(cache=True)`` in offboard/math, offboard/control, sitl_mock) is ordinary Python that numba
-can compile.  Compiling costs ~15 s on an idle 2-core machine and over a minute on a loaded one, once: numba
+can compile.  Compiling costs ~15 s on an idle 2-core machine and one to two minutes on a loaded one, once: numba
 caches the machine code next to the sources (``__pycache__/*.nbi``, ``*.nbc``).  Measured on this machine
 class (``python tools/bench/jit.py``):
 
-    ASMC update, one call          numba 6 us     plain Python 290 us   (budget at 250 Hz: 4000 us)
-    mock physics step (1 kHz)      numba 1 us     plain Python 200 us   (budget: 1000 us)
-    compile from an empty cache    controller ~16 s, mock ~13 s idle; 44 s + 77 s loaded
+                                   idle (load 0.3)          loaded (load 11, shared 2 cores)
+    ASMC update, one call          numba 6 us / Python 290  numba 45 us / Python 1280   (budget at 250 Hz: 4000)
+    mock physics step (1 kHz)      numba 1 us / Python 200  numba 4 us / Python 780     (budget: 1000 us)
+    compile from an empty cache    controller 16 s, mock 13 s   controller 98 s, mock 71 s
 
 So one 250 Hz controller and the real-time mock do not need numba, while campaigns (millions of steps) do.
 The policy, chosen per process before any kernel module is imported (``configure``):
