@@ -21,8 +21,10 @@ The policy, chosen per process before any kernel module is imported (``configure
 
 The bundled mock in real time is the exception (offboard/runtime/mock.py): its 1 kHz physics, rate loop and
 telemetry in plain Python fall behind real time on a loaded machine (measured: a stale-state failsafe), so
-its process always runs numba (``OFFBOARD_JIT=off`` aside); its first compile is announced and not counted
-against its start-up timeout.  In lockstep it runs in our process, in our mode (timing does not matter there).
+its process always runs numba (``OFFBOARD_JIT=off`` aside) -- except the kernels only its navigator calls
+from Python (offboard.control's PID path, 250 Hz in AUTO modes), which stay plain Python there: that halves
+its first compile (measured at load 11: 63 s instead of 109 s).  The compile is announced and not counted
+against the mock's start-up timeout.  In lockstep it runs in our process, in our mode (timing does not matter there).
 
 ``OFFBOARD_JIT=auto|on|off`` (or ``offboard --jit``) overrides the command's default; ``NUMBA_DISABLE_JIT=1``
 set by the user is respected.  The choice is exported in ``NUMBA_DISABLE_JIT`` so that child processes (the
@@ -52,7 +54,7 @@ def kernel_sources() -> list[Path]:
     for pkg in PACKAGES:
         for f in sorted((ROOT / pkg).rglob("*.py")):
             try:
-                if "@njit" in f.read_text(encoding="utf-8"):
+                if any(line.lstrip().startswith("@njit") for line in f.read_text(encoding="utf-8").splitlines()):
                     out.append(f)
             except OSError:
                 pass

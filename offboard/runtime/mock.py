@@ -25,7 +25,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sitl_mock.server import MockServer, ServerConfig
 
 
 @dataclass
@@ -67,6 +66,8 @@ class BundledMock:
 def server_config(vehicle, *, personality: str, lockstep: bool, rate_hz: float, seed: int = 0, **kw) -> ServerConfig:
     """The bundled mock's config: link 0 is the app's (an ephemeral loopback port); ``links`` in kw adds more
     after it (e.g. a GCS link a recorder listens on)."""
+    from sitl_mock.server import ServerConfig
+
     links = ["udpin://127.0.0.1:0"] + list(kw.pop("links", []))
     return ServerConfig(vehicle=vehicle, personality=personality, links=links, lockstep=lockstep,
                         lockstep_period_s=1.0 / rate_hz, seed=seed, status_interval_s=0, **kw)
@@ -98,6 +99,8 @@ def start_in_thread(vehicle, *, personality: str = "px4", lockstep: bool = True,
         lg.setLevel(logging.INFO)
         lg.propagate = False
         handlers.append((lg, h))
+    from sitl_mock.server import MockServer
+
     cfg = server_config(vehicle, personality=personality, lockstep=lockstep, rate_hz=rate_hz, seed=seed, **kw)
     try:
         server = MockServer(cfg).start_in_thread(timeout=timeout_s)
@@ -196,6 +199,32 @@ def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: 
                        log_file=log_file if log_file is not subprocess.DEVNULL else None)
 
 
+NAVIGATOR_KERNEL_MODULES = ("offboard.control.record", "offboard.control.saturation",
+                            "offboard.control.thrust_attitude", "offboard.control.pid")
+
+
+def _navigator_kernels_in_python() -> None:
+    """In the compiled mock process, leave the kernels that only its navigator calls from Python (the PID of
+    AUTO modes at 250 Hz: ~0.3 ms a call as plain Python) uncompiled: about half of the mock's first-start
+    compile.  The physics, rate loop, mixer and the rotations they call stay compiled.  Call before anything
+    imports those modules (numba decides per function when its module is imported)."""
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        return  # everything plain Python anyway
+    import numba.core.config as nconf
+
+    import offboard.math.projection  # noqa: F401 - compiled: the plant's kernels call these
+    import offboard.math.rotations  # noqa: F401
+    import offboard.math.small  # noqa: F401
+    if any(m in sys.modules for m in NAVIGATOR_KERNEL_MODULES):
+        return
+    nconf.DISABLE_JIT = True
+    try:
+        for m in NAVIGATOR_KERNEL_MODULES:
+            __import__(m)
+    finally:
+        nconf.DISABLE_JIT = False
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m offboard.runtime.mock")
     ap.add_argument("scenario")
@@ -225,7 +254,9 @@ def main(argv=None) -> int:
                 os._exit(0)  # the app is gone while we were starting: never outlive it
 
     threading.Thread(target=watch_stdin, daemon=True).start()
+    _navigator_kernels_in_python()
     from offboard import jit
+    from sitl_mock.server import MockServer
     from offboard.scenario import load_scenario
     from sitl_mock.warmup import warm_up
 
