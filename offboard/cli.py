@@ -159,7 +159,8 @@ def cmd_compile(args) -> int:
 
 # the numeric kernels' policy per command (offboard/jit.py): compiled for the heavy offline work, plain Python
 # where a first run must not wait for the compiler
-JIT_DEFAULT = {"sim": "on", "campaign": "on", "compile": "on"}
+JIT_DEFAULT = {"sim": "on", "campaign": "on", "compile": "on", "fly": "on"}
+PRECOMPILE = ("sim", "campaign")  # compile everything first (announced); fly compiles what it flies, in parallel
 
 
 def _version() -> str:
@@ -278,7 +279,7 @@ def main(argv=None) -> int:
         return 2
     args = build_parser().parse_args(argv)
     try:
-        if JIT_DEFAULT.get(args.command) == "on" and args.command != "compile":
+        if args.command in PRECOMPILE:
             jit.ensure_compiled(lambda text: print(f"offboard: {text}", file=sys.stderr, flush=True))
         return args.func(args)
     except KeyboardInterrupt:

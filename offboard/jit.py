@@ -77,12 +77,13 @@ def _fingerprint() -> str:
     return h.hexdigest()
 
 
-def caches_present(packages: tuple[str, ...] = PACKAGES) -> bool:
+def caches_present(packages: tuple[str, ...] = PACKAGES, only: set[str] | None = None) -> bool:
     """Each kernel module of ``packages`` has a numba cache index newer than its source (in ``__pycache__``
     next to it, or anywhere under NUMBA_CACHE_DIR).  A good guess of "no compile needed", not a guarantee."""
     user_dir = os.environ.get("NUMBA_CACHE_DIR")
     for f in kernel_sources():
-        if f.relative_to(ROOT).parts[0] not in packages:
+        rel = f.relative_to(ROOT)
+        if rel.parts[0] not in packages or (only is not None and rel.as_posix() not in only):
             continue
         src = f.stat().st_mtime
         where = Path(user_dir).rglob(f"{f.stem}.*.nbi") if user_dir else (f.parent / "__pycache__").glob(

@@ -377,6 +377,15 @@ def _watch_first_setpoint(vehicle, out: list) -> None:
     vehicle.send_setpoint = first
 
 
+def _controller_sources(name: str) -> set[str]:
+    """The kernel source files (repo-relative) that flying controller ``name`` compiles."""
+    from offboard.control.registry import CONTROLLERS
+
+    mod = CONTROLLERS[name][0].replace(".", "/") + ".py"
+    return {mod, "offboard/control/record.py", "offboard/control/saturation.py", "offboard/control/thrust_attitude.py",
+            "offboard/math/rotations.py", "offboard/math/small.py", "offboard/math/projection.py"}
+
+
 def _numba_allowed() -> bool:
     return os.environ.get("OFFBOARD_JIT", "auto") != "off"
 
@@ -411,21 +420,34 @@ async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -
     own_mock = None
     tlog = None
     try:
-        say(f"numeric kernels: {'numba (compiled, cached)' if kernels == 'numba' else 'plain Python/numpy'}"
-            + ("" if kernels == "numba" or not _numba_allowed() else
-               " -- `offboard compile` once makes later runs use the compiled kernels"))
+        ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
+        compiling = kernels == "numba" and not jit.caches_present(("offboard",), only=_controller_sources(sc.controller))
+        say(f"numeric kernels: {'numba' if kernels == 'numba' else 'plain Python/numpy'}"
+            + (" (compiled once now, cached next to the sources)" if compiling else ""))
+
+        def warm_controller():
+            t0 = time.monotonic()
+            if compiling:
+                say("compiling the controller's kernels with numba (once; not counted against any start-up "
+                    "timeout)")
+            warm_up_controller(ctl)
+            if compiling:
+                say(f"controller kernels compiled in {time.monotonic() - t0:.1f} s")
+
         url = opts.connect
+        warmed = False
         if url is None:
             own_mock = mock
             if own_mock is None:
                 say(f"starting the bundled mock ({opts.personality}, {'lockstep' if opts.lockstep else 'real time'})")
-                own_mock = start_bundled_mock(opts, sc, rate, run_dir, say=say)
+                own_mock = start_bundled_mock(opts, sc, rate, run_dir, say=say, meanwhile=warm_controller)
+                warmed = own_mock.proc is not None  # a child process: compiled while it started
             url = own_mock.url
+        if not warmed:
+            warm_controller()
         from sitl_mock.tlog import TlogWriter
 
         tlog = TlogWriter(run_dir / "flight.tlog")
-        ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
-        warm_up_controller(ctl)
     except BaseException:
         _failed_start(own_mock if mock is None else None, tlog, events_f, run_dir, created)
         raise
@@ -567,7 +589,7 @@ def fly(opts: FlyOptions, **kw) -> FlightResult:
     return asyncio.run(fly_async(opts, **kw))
 
 
-def start_bundled_mock(opts: FlyOptions, sc, rate: float, run_dir: Path, say=None):
+def start_bundled_mock(opts: FlyOptions, sc, rate: float, run_dir: Path, say=None, meanwhile=None):
     from offboard.runtime import mock as M
 
     in_thread = opts.mock_in_thread if opts.mock_in_thread is not None else opts.lockstep
@@ -580,7 +602,8 @@ def start_bundled_mock(opts: FlyOptions, sc, rate: float, run_dir: Path, say=Non
         return M.start_in_thread(sc.vehicle, personality=opts.personality, lockstep=opts.lockstep, rate_hz=rate,
                                  seed=opts.seed, log_path=run_dir / "mock.log", say=say, **kw)
     return M.start_subprocess(_resolve(opts.config), personality=opts.personality, lockstep=opts.lockstep,
-                              rate_hz=rate, seed=opts.seed, log_path=run_dir / "mock.log", say=say)
+                              rate_hz=rate, seed=opts.seed, log_path=run_dir / "mock.log", say=say,
+                              meanwhile=meanwhile)
 
 
 # =================================================================================================

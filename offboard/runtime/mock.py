@@ -115,8 +115,9 @@ def start_in_thread(vehicle, *, personality: str = "px4", lockstep: bool = True,
 
 def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: bool = False,
                      rate_hz: float = 250.0, seed: int = 0, log_path: Path | None = None,
-                     timeout_s: float = 60.0, say=None) -> BundledMock:
-    """The mock in a child process (its own interpreter and core); returns once it listens.
+                     timeout_s: float = 60.0, say=None, meanwhile=None) -> BundledMock:
+    """The mock in a child process (its own interpreter and core); returns once it listens.  ``meanwhile()``
+    (optional) runs right after the child is spawned, while it starts (the app compiles its controller then).
 
     The child reports ``WARMUP <mode>`` before warming up its kernels and ``READY <port>`` once listening:
     ``timeout_s`` [s] bounds each of the two waits around the warm-up, not the warm-up itself (a first numba
@@ -170,6 +171,8 @@ def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: 
                     say(f"the bundled mock: still compiling ({now - t_warm[0]:.0f} s)")
 
     try:
+        if meanwhile is not None:
+            meanwhile()
         port = None
         warming = False
         while port is None:
