@@ -10,14 +10,19 @@ class (``python tools/bench/jit.py``):
     mock physics step (1 kHz)      numba 1 us / Python 200  numba 4 us / Python 780     (budget: 1000 us)
     compile from an empty cache    controller 16 s, mock 13 s   controller 98 s, mock 71 s
 
-So one 250 Hz controller and the real-time mock do not need numba, while campaigns (millions of steps) do.
-The policy, chosen per process before any kernel module is imported (``configure``):
+On an idle machine one 250 Hz controller would not need numba -- but on a loaded one the plain-Python
+controller doubles the app's CPU need and a real-time flight failed at load 10-12 (tracking failsafe, twice
+from a fresh clone) where the compiled one flew; the real-time mock cannot keep real time in plain Python at
+all (stale-state failsafe at load 5).  Campaigns (millions of steps) need it anyway.  The policy, chosen per
+process before any kernel module is imported (``configure``):
 
-* ``auto`` (``offboard fly``, ``replay``, ``report``): numba when its cache is known to be complete (the stamp
-  written by :func:`compile_all`), plain Python otherwise -- a first flight never waits for a compiler.
-* ``on`` (``offboard sim``, ``campaign``): numba; if the cache is not complete the kernels are compiled first,
-  announced with progress (:func:`ensure_compiled`), and the stamp is written so that it happens once.
-* ``off``: plain Python.
+* ``on`` (``offboard fly``, ``sim``, ``campaign``): numba.  ``sim`` and ``campaign`` compile everything first,
+  announced with progress (:func:`ensure_compiled`, which writes the stamp so that it happens once);
+  ``offboard fly`` compiles only what it flies, announced, while the bundled mock's child process compiles
+  its own kernels (the two compiles run in parallel; neither counts against a start-up timeout).
+* ``auto`` (``replay``, ``report``, the Python API): numba when its cache is known to be complete (the stamp
+  written by :func:`compile_all`), plain Python otherwise -- never a wait for a compiler.
+* ``off``: plain Python everywhere (``OFFBOARD_JIT=off offboard fly`` flies it so).
 
 The bundled mock in real time is the exception (offboard/runtime/mock.py): its 1 kHz physics, rate loop and
 telemetry in plain Python fall behind real time on a loaded machine (measured: a stale-state failsafe), so

@@ -145,7 +145,7 @@ def test_sitl_mock_stops_at_a_signal_while_it_serves(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_offboard_fly_stops_at_a_signal_while_the_mock_compiles_and_leaves_nothing(tmp_path, sig):
+def test_offboard_fly_stops_at_a_signal_while_it_compiles_and_leaves_nothing(tmp_path, sig):
     run = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "offboard.cli", "fly", "--json", "--no-plots", "--run-dir", str(run)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_cold_env(tmp_path),
@@ -153,7 +153,7 @@ def test_offboard_fly_stops_at_a_signal_while_the_mock_compiles_and_leaves_nothi
     err = Lines(proc.stderr)
     child = None
     try:
-        if not err.wait_for("compiling its numeric kernels"):
+        if not err.wait_for("compiling"):  # the controller's kernels (the mock child compiles its own meanwhile)
             pytest.fail(f"no compile announcement: {err.text()[-2000:]}")
         kids = _children(proc.pid)
         assert kids, "the real-time mock runs in a child process"
