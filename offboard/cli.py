@@ -159,7 +159,7 @@ def cmd_compile(args) -> int:
 
 # the numeric kernels' policy per command (offboard/jit.py): compiled for the heavy offline work, plain Python
 # where a first run must not wait for the compiler
-JIT_DEFAULT = {"sim": "on", "campaign": "on", "compile": "on", "fly": "on"}
+JIT_DEFAULT = {"sim": "on", "campaign": "on", "compile": "on"}
 PRECOMPILE = ("sim", "campaign")  # compile everything first (announced); fly compiles what it flies, in parallel
 
 

@@ -10,18 +10,20 @@ class (``python tools/bench/jit.py``):
     mock physics step (1 kHz)      numba 1 us / Python 200  numba 4 us / Python 780     (budget: 1000 us)
     compile from an empty cache    controller 16 s, mock 13 s   controller 98 s, mock 71 s
 
-On an idle machine one 250 Hz controller would not need numba -- but on a loaded one the plain-Python
-controller doubles the app's CPU need and a real-time flight failed at load 10-12 (tracking failsafe, twice
-from a fresh clone) where the compiled one flew; the real-time mock cannot keep real time in plain Python at
-all (stale-state failsafe at load 5).  Campaigns (millions of steps) need it anyway.  The policy, chosen per
-process before any kernel module is imported (``configure``):
+So one 250 Hz controller does not need numba, while campaigns (millions of steps) do.  The real-time mock
+does: in plain Python it cannot keep real time on a loaded machine (stale-state failsafe at load 5).
+Measured from fresh clones: at load ~5 the first `offboard fly` starts in 28 s with the plain-Python
+controller; at load ~10 it starts in 53 s that way and in 145 s when it compiles the controller too (and at
+that load real-time flights failed in both modes: the machine, not the controller's implementation).
+The policy, chosen per process before any kernel module is imported (``configure``):
 
-* ``on`` (``offboard fly``, ``sim``, ``campaign``): numba.  ``sim`` and ``campaign`` compile everything first,
-  announced with progress (:func:`ensure_compiled`, which writes the stamp so that it happens once);
-  ``offboard fly`` compiles only what it flies, announced, while the bundled mock's child process compiles
-  its own kernels (the two compiles run in parallel; neither counts against a start-up timeout).
-* ``auto`` (``replay``, ``report``, the Python API): numba when its cache is known to be complete (the stamp
-  written by :func:`compile_all`), plain Python otherwise -- never a wait for a compiler.
+* ``auto`` (``offboard fly``, ``replay``, ``report``, the Python API): numba when its cache is known to be
+  complete (the stamp written by :func:`compile_all`), plain Python otherwise -- a first flight never waits
+  for the controller's compiler.
+* ``on`` (``offboard sim``, ``campaign``): numba; the kernels are compiled first if the cache is not complete,
+  announced with progress (:func:`ensure_compiled`, which writes the stamp so that it happens once).
+  ``OFFBOARD_JIT=on offboard fly`` compiles what it flies, announced, while the bundled mock's child compiles
+  its own (in parallel; neither counts against a start-up timeout).
 * ``off``: plain Python everywhere (``OFFBOARD_JIT=off offboard fly`` flies it so).
 
 The bundled mock in real time is the exception (offboard/runtime/mock.py): its 1 kHz physics, rate loop and

@@ -423,7 +423,9 @@ async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -
         ctl = make_controller(sc.controller, sc.setup, sc.gains.get(sc.controller))
         compiling = kernels == "numba" and not jit.caches_present(("offboard",), only=_controller_sources(sc.controller))
         say(f"numeric kernels: {'numba' if kernels == 'numba' else 'plain Python/numpy'}"
-            + (" (compiled once now, cached next to the sources)" if compiling else ""))
+            + (" (compiled once now, cached next to the sources)" if compiling else "")
+            + (" -- `offboard compile` once makes later runs use the compiled kernels"
+               if kernels != "numba" and _numba_allowed() else ""))
 
         def warm_controller():
             t0 = time.monotonic()
