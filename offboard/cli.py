@@ -121,7 +121,7 @@ def cmd_fly(args) -> int:
         print(f"offboard fly: interrupted ({exc}) during start-up: nothing was flown, no run folder kept",
               file=sys.stderr)
         return 143 if str(exc) == "SIGTERM" else 130
-    if args.report is not None:
+    if args.report is not None and res.metrics["fly"].get("run_dir"):
         from offboard.report import load_run, write_report
 
         log, meta = load_run(res.run_dir)
@@ -130,7 +130,7 @@ def cmd_fly(args) -> int:
         print(json.dumps(res.metrics, indent=None, sort_keys=True, default=str))
     else:
         print_summary(res.metrics)
-        if args.report is not None:
+        if res.metrics.get("report"):
             print(f"  report                             {res.metrics['report']}")
     return 0 if res.ok else (130 if res.metrics["fly"]["outcome"] == "aborted" else 1)
 
@@ -208,6 +208,7 @@ def cmd_compile(args) -> int:
 # the numeric kernels' policy per command (offboard/jit.py): compiled for the heavy offline work, plain Python
 # where a first run must not wait for the compiler
 JIT_DEFAULT = {"sim": "on", "campaign": "on", "compile": "on"}
+PRECOMPILE = ("sim", "campaign")  # compile everything first (announced); fly compiles what it flies, in parallel
 
 
 def _version() -> str:
@@ -347,7 +348,7 @@ def main(argv=None) -> int:
         return 2
     args = build_parser().parse_args(argv)
     try:
-        if JIT_DEFAULT.get(args.command) == "on" and args.command != "compile":
+        if args.command in PRECOMPILE:
             jit.ensure_compiled(lambda text: print(f"offboard: {text}", file=sys.stderr, flush=True))
         return args.func(args)
     except KeyboardInterrupt:

@@ -1,27 +1,37 @@
 """Which implementation the numeric kernels run as: numba-compiled, or the same source as plain Python/numpy.
 
 Every kernel (``@njit(cache=True)`` in offboard/math, offboard/control, sitl_mock) is ordinary Python that numba
-can compile.  Compiling costs ~15 s on an idle 2-core machine and over a minute on a loaded one, once: numba
+can compile.  Compiling costs ~15 s on an idle 2-core machine and one to two minutes on a loaded one, once: numba
 caches the machine code next to the sources (``__pycache__/*.nbi``, ``*.nbc``).  Measured on this machine
 class (``python tools/bench/jit.py``):
 
-    ASMC update, one call          numba 6 us     plain Python 290 us   (budget at 250 Hz: 4000 us)
-    mock physics step (1 kHz)      numba 1 us     plain Python 200 us   (budget: 1000 us)
-    compile from an empty cache    controller ~16 s, mock ~13 s idle; 44 s + 77 s loaded
+                                   idle (load 0.3)          loaded (load 11, shared 2 cores)
+    ASMC update, one call          numba 6 us / Python 290  numba 45 us / Python 1280   (budget at 250 Hz: 4000)
+    mock physics step (1 kHz)      numba 1 us / Python 200  numba 4 us / Python 780     (budget: 1000 us)
+    compile from an empty cache    controller 16 s, mock 13 s   controller 98 s, mock 71 s
 
-So one 250 Hz controller and the real-time mock do not need numba, while campaigns (millions of steps) do.
+So one 250 Hz controller does not need numba, while campaigns (millions of steps) do.  The real-time mock
+does: in plain Python it cannot keep real time on a loaded machine (stale-state failsafe at load 5).
+Measured from fresh clones: at load ~5 the first `offboard fly` starts in 28 s with the plain-Python
+controller; at load ~10 it starts in 53 s that way and in 145 s when it compiles the controller too (and at
+that load real-time flights failed in both modes: the machine, not the controller's implementation).
 The policy, chosen per process before any kernel module is imported (``configure``):
 
-* ``auto`` (``offboard fly``, ``replay``, ``report``): numba when its cache is known to be complete (the stamp
-  written by :func:`compile_all`), plain Python otherwise -- a first flight never waits for a compiler.
-* ``on`` (``offboard sim``, ``campaign``): numba; if the cache is not complete the kernels are compiled first,
-  announced with progress (:func:`ensure_compiled`), and the stamp is written so that it happens once.
-* ``off``: plain Python.
+* ``auto`` (``offboard fly``, ``replay``, ``report``, the Python API): numba when its cache is known to be
+  complete (the stamp written by :func:`compile_all`), plain Python otherwise -- a first flight never waits
+  for the controller's compiler.
+* ``on`` (``offboard sim``, ``campaign``): numba; the kernels are compiled first if the cache is not complete,
+  announced with progress (:func:`ensure_compiled`, which writes the stamp so that it happens once).
+  ``OFFBOARD_JIT=on offboard fly`` compiles what it flies, announced, while the bundled mock's child compiles
+  its own (in parallel; neither counts against a start-up timeout).
+* ``off``: plain Python everywhere (``OFFBOARD_JIT=off offboard fly`` flies it so).
 
 The bundled mock in real time is the exception (offboard/runtime/mock.py): its 1 kHz physics, rate loop and
 telemetry in plain Python fall behind real time on a loaded machine (measured: a stale-state failsafe), so
-its process always runs numba (``OFFBOARD_JIT=off`` aside); its first compile is announced and not counted
-against its start-up timeout.  In lockstep it runs in our process, in our mode (timing does not matter there).
+its process always runs numba (``OFFBOARD_JIT=off`` aside) -- except the kernels only its navigator calls
+from Python (offboard.control's PID path, 250 Hz in AUTO modes), which stay plain Python there: that halves
+its first compile (measured at load 11: 63 s instead of 109 s).  The compile is announced and not counted
+against the mock's start-up timeout.  In lockstep it runs in our process, in our mode (timing does not matter there).
 
 ``OFFBOARD_JIT=auto|on|off`` (or ``offboard --jit``) overrides the command's default; ``NUMBA_DISABLE_JIT=1``
 set by the user is respected.  The choice is exported in ``NUMBA_DISABLE_JIT`` so that child processes (the
@@ -51,7 +61,7 @@ def kernel_sources() -> list[Path]:
     for pkg in PACKAGES:
         for f in sorted((ROOT / pkg).rglob("*.py")):
             try:
-                if "@njit" in f.read_text(encoding="utf-8"):
+                if any(line.lstrip().startswith("@njit") for line in f.read_text(encoding="utf-8").splitlines()):
                     out.append(f)
             except OSError:
                 pass
@@ -74,12 +84,13 @@ def _fingerprint() -> str:
     return h.hexdigest()
 
 
-def caches_present(packages: tuple[str, ...] = PACKAGES) -> bool:
+def caches_present(packages: tuple[str, ...] = PACKAGES, only: set[str] | None = None) -> bool:
     """Each kernel module of ``packages`` has a numba cache index newer than its source (in ``__pycache__``
     next to it, or anywhere under NUMBA_CACHE_DIR).  A good guess of "no compile needed", not a guarantee."""
     user_dir = os.environ.get("NUMBA_CACHE_DIR")
     for f in kernel_sources():
-        if f.relative_to(ROOT).parts[0] not in packages:
+        rel = f.relative_to(ROOT)
+        if rel.parts[0] not in packages or (only is not None and rel.as_posix() not in only):
             continue
         src = f.stat().st_mtime
         where = Path(user_dir).rglob(f"{f.stem}.*.nbi") if user_dir else (f.parent / "__pycache__").glob(

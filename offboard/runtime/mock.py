@@ -25,8 +25,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sitl_mock.estimator import EstimatorModel
-from sitl_mock.server import MockServer, ServerConfig
 
 
 @dataclass
@@ -72,6 +70,9 @@ def server_config(vehicle, *, personality: str, lockstep: bool, rate_hz: float, 
     The estimator: in real time the mock publishes what a real PX4 SIH's EKF2 does (125 Hz, noise, a short boot
     phase; sitl_mock/estimator.py); in lockstep -- the deterministic CI flight, one control step per state --
     the true state at every step (an estimator at its own rate would set the control rate instead)."""
+    from sitl_mock.estimator import EstimatorModel
+    from sitl_mock.server import ServerConfig
+
     links = ["udpin://127.0.0.1:0"] + list(kw.pop("links", []))
     if lockstep:
         kw.setdefault("estimator", EstimatorModel.ideal())
@@ -105,6 +106,8 @@ def start_in_thread(vehicle, *, personality: str = "px4", lockstep: bool = True,
         lg.setLevel(logging.INFO)
         lg.propagate = False
         handlers.append((lg, h))
+    from sitl_mock.server import MockServer
+
     cfg = server_config(vehicle, personality=personality, lockstep=lockstep, rate_hz=rate_hz, seed=seed, **kw)
     try:
         server = MockServer(cfg).start_in_thread(timeout=timeout_s)
@@ -119,8 +122,9 @@ def start_in_thread(vehicle, *, personality: str = "px4", lockstep: bool = True,
 
 def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: bool = False,
                      rate_hz: float = 250.0, seed: int = 0, log_path: Path | None = None,
-                     timeout_s: float = 60.0, say=None) -> BundledMock:
-    """The mock in a child process (its own interpreter and core); returns once it listens.
+                     timeout_s: float = 60.0, say=None, meanwhile=None) -> BundledMock:
+    """The mock in a child process (its own interpreter and core); returns once it listens.  ``meanwhile()``
+    (optional) runs right after the child is spawned, while it starts (the app compiles its controller then).
 
     The child reports ``WARMUP <mode>`` before warming up its kernels and ``READY <port>`` once listening:
     ``timeout_s`` [s] bounds each of the two waits around the warm-up, not the warm-up itself (a first numba
@@ -174,6 +178,8 @@ def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: 
                     say(f"the bundled mock: still compiling ({now - t_warm[0]:.0f} s)")
 
     try:
+        if meanwhile is not None:
+            meanwhile()
         port = None
         warming = False
         while port is None:
@@ -201,6 +207,32 @@ def start_subprocess(scenario_path: str, *, personality: str = "px4", lockstep: 
         raise
     return BundledMock(f"udpout://127.0.0.1:{port}", personality, proc=proc,
                        log_file=log_file if log_file is not subprocess.DEVNULL else None)
+
+
+NAVIGATOR_KERNEL_MODULES = ("offboard.control.record", "offboard.control.saturation",
+                            "offboard.control.thrust_attitude", "offboard.control.pid")
+
+
+def _navigator_kernels_in_python() -> None:
+    """In the compiled mock process, leave the kernels that only its navigator calls from Python (the PID of
+    AUTO modes at 250 Hz: ~0.3 ms a call as plain Python) uncompiled: about half of the mock's first-start
+    compile.  The physics, rate loop, mixer and the rotations they call stay compiled.  Call before anything
+    imports those modules (numba decides per function when its module is imported)."""
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        return  # everything plain Python anyway
+    import numba.core.config as nconf
+
+    import offboard.math.projection  # noqa: F401 - compiled: the plant's kernels call these
+    import offboard.math.rotations  # noqa: F401
+    import offboard.math.small  # noqa: F401
+    if any(m in sys.modules for m in NAVIGATOR_KERNEL_MODULES):
+        return
+    nconf.DISABLE_JIT = True
+    try:
+        for m in NAVIGATOR_KERNEL_MODULES:
+            __import__(m)
+    finally:
+        nconf.DISABLE_JIT = False
 
 
 def main(argv=None) -> int:
@@ -232,7 +264,9 @@ def main(argv=None) -> int:
                 os._exit(0)  # the app is gone while we were starting: never outlive it
 
     threading.Thread(target=watch_stdin, daemon=True).start()
+    _navigator_kernels_in_python()
     from offboard import jit
+    from sitl_mock.server import MockServer
     from offboard.scenario import load_scenario
     from sitl_mock.warmup import warm_up
 
