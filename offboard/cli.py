@@ -185,8 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
     fp.add_argument("--ceiling", type=_positive, default=40.0, help="max height above home [m]")
     fp.add_argument("--spin-ms", type=float, default=0.0, help="busy-wait the last MS of each period (tighter "
                     "period, costs CPU)")
-    fp.add_argument("--predict-ms", type=float, default=0.0, metavar="MS", help="latency compensation: control "
-                    "the state predicted MS ahead (the link's round trip: state down + setpoint up)")
+    fp.add_argument("--predict-ms", default="auto", metavar="MS|auto", help="latency compensation: control the "
+                    "state predicted MS ahead; auto (default): by the link delay estimated online from TIMESYNC round "
+                    "trips and the state stamps; 0: off")
     fp.add_argument("--rt-priority", type=int, default=0, metavar="N", help="run the control loop SCHED_FIFO at "
                     "priority N (Linux; needs CAP_SYS_NICE)")
     fp.add_argument("--seed", type=int, default=0, help="the bundled mock's seed")

@@ -183,6 +183,28 @@ class MavlinkConnection:
             return False
         return self.send_bytes(frame)
 
+    def send_frames(self, msgs) -> bool:
+        """Pack several messages and send them as one datagram (one write on a stream link), so that they
+        travel together; each frame is recorded in the tlog on its own.  False as for :meth:`send`."""
+        try:
+            frames = [m.pack(self._packer) for m in msgs]
+        except Exception as exc:  # noqa: BLE001
+            self.stats.tx_errors += 1
+            log.error("link %s: cannot pack %s: %s", self.address, [m.get_type() for m in msgs], exc)
+            return False
+        tlog, self.tlog = self.tlog, None
+        try:
+            ok = self.send_bytes(b"".join(frames))
+        finally:
+            self.tlog = tlog
+        if ok:
+            self.stats.tx_messages += len(frames) - 1
+            if tlog is not None:
+                t = self.wall_clock()
+                for f in frames:
+                    tlog.write(f, t)
+        return ok
+
     def send_bytes(self, frame: bytes) -> bool:
         try:
             if self._fd is not None:

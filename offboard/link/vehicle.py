@@ -6,7 +6,10 @@ autopilot's HEARTBEAT (mode, armed), COMMAND_ACKs, PARAM_VALUEs, EXTENDED_SYS_ST
 whoever waits; it never blocks and never runs control code.  Sending is non-blocking too (one datagram).
 
 As an onboard computer it sends HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, compid 191) at 1 Hz, answers the
-autopilot's TIMESYNC requests and measures the link's round trip with its own (see :meth:`run_services`).
+autopilot's TIMESYNC requests and measures the link with its own (see :meth:`run_services`): each round trip
+feeds ``delay`` (:class:`~offboard.link.delay.LinkDelay`), the online estimate of the state-to-actuation delay
+that latency compensation predicts by.  The TIMESYNC stamps are taken on ``time_base`` (our clock; in lockstep
+the control loop sets it to its own time base, the vehicle time of the newest state).
 
 State batches: messages of one datagram are handed to us one by one; when a datagram has produced a new
 state, ``on_state_batch()`` is called once, after the whole datagram (``loop.call_soon``).  In lockstep the
@@ -28,6 +31,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from offboard.control.thrust_model import ThrustModel
 from offboard.link.convert import StateAssembler, attitude_target
+from offboard.link.delay import LinkDelay
 from offboard.link.profiles import (
     MAV_AUTOPILOT_INVALID, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_SET_MESSAGE_INTERVAL,
     MAV_MODE_FLAG_SAFETY_ARMED, AutopilotProfile, profile_for_autopilot,
@@ -130,6 +134,11 @@ class MavlinkVehicle(VehicleEvents):
         self.on_statustext = on_statustext
         self.on_state_batch = on_state_batch
         self.timesync = TimesyncStats()
+        self.delay = LinkDelay()
+        self.time_base = clock  # what TIMESYNC round trips are timed on (see the module docstring)
+        #: set by a control loop that sends the TIMESYNC requests itself, right behind a setpoint (so that they
+        #: queue on the uplink as a setpoint does); run_services then sends none
+        self.timesync_by_loop = False
         self.states = 0
         self._acks: dict[int, asyncio.Future] = {}
         self._params: dict[str, asyncio.Future] = {}
@@ -235,6 +244,9 @@ class MavlinkVehicle(VehicleEvents):
         sent = self._ts_pending.pop(int(msg.ts1), None)
         if sent is None:
             return
+        if self.time_base is not self.clock:
+            t_rx = self.time_base()
+        self.delay.add_timesync(sent, t_rx, msg.tc1 * 1e-9)
         rtt = t_rx - sent
         ts = self.timesync
         ts.replies += 1
@@ -274,31 +286,45 @@ class MavlinkVehicle(VehicleEvents):
     def time_boot_ms(self) -> int:
         return int((self.clock() - self._t0) * 1000)
 
-    def send_setpoint(self, rates, thrust_n: float, thrust_model: ThrustModel) -> bool:
-        """SET_ATTITUDE_TARGET body rates [rad/s] + thrust [N] (normalized by `thrust_model`)."""
+    def send_setpoint(self, rates, thrust_n: float, thrust_model: ThrustModel, *, timesync: bool = False) -> bool:
+        """SET_ATTITUDE_TARGET body rates [rad/s] + thrust [N] (normalized by `thrust_model`); with `timesync`
+        a TIMESYNC request rides in the same datagram (it then meets exactly the setpoint's uplink delay)."""
         msg = attitude_target(rates, thrust_n, thrust_model, time_boot_ms=self.time_boot_ms(),
                               target_system=self.target_system or 0, target_component=self.target_component)
+        if timesync:
+            return self.conn.send_frames((msg, self._timesync_request()))
         return self.conn.send(msg)
 
     def send_heartbeat(self) -> None:
         self.conn.send(mavlink2.MAVLink_heartbeat_message(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,
                                                           MAV_STATE_ACTIVE, 3))
 
-    def send_timesync_request(self) -> None:
+    def _timesync_request(self):
+        now = self.time_base()
         ts1 = int((self.clock() - self._t0) * 1e9) or 1
-        self._ts_pending[ts1] = self.clock()
+        while ts1 in self._ts_pending:
+            ts1 += 1
+        self._ts_pending[ts1] = now
         if len(self._ts_pending) > 20:
             self._ts_pending.pop(next(iter(self._ts_pending)))
         self.timesync.requests += 1
-        self.conn.send(mavlink2.MAVLink_timesync_message(0, ts1))
+        return mavlink2.MAVLink_timesync_message(0, ts1)
 
-    async def run_services(self, stop: asyncio.Event, *, heartbeat_hz: float = 1.0, timesync_hz: float = 1.0):
-        """HEARTBEAT (and a TIMESYNC request) at 1 Hz of wall time until `stop` is set."""
-        period = 1.0 / heartbeat_hz
+    def send_timesync_request(self) -> None:
+        self.conn.send(self._timesync_request())
+
+    async def run_services(self, stop: asyncio.Event, *, heartbeat_hz: float = 1.0, timesync_hz: float = 10.0):
+        """HEARTBEAT at 1 Hz and TIMESYNC requests at 10 Hz (the rate PX4 sends its own at) of wall time, until
+        `stop` is set.  A request is 22 bytes on the wire: 10 Hz is 0.4 % of a 57600 baud radio."""
+        tick_hz = max(heartbeat_hz, timesync_hz if timesync_hz > 0 else 0.0)
+        period = 1.0 / tick_hz
+        every_hb = max(1, round(tick_hz / heartbeat_hz))
+        every_ts = max(1, round(tick_hz / timesync_hz)) if timesync_hz > 0 else 0
         n = 0
         while not stop.is_set():
-            self.send_heartbeat()
-            if timesync_hz > 0 and n % max(1, round(heartbeat_hz / timesync_hz)) == 0 and self.found:
+            if n % every_hb == 0:
+                self.send_heartbeat()
+            if every_ts and n % every_ts == 0 and self.found and not self.timesync_by_loop:
                 self.send_timesync_request()
             n += 1
             try:

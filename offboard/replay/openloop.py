@@ -141,7 +141,8 @@ def replay_as_flown(rec: FlightRecord, run_log: dict, sc, *, predict_s: float = 
             plan_prev = plan
         ru = run_log["ref_used"][k]
         ref = Reference.from_array(ru[:15].reshape(5, 3), ru[15], ru[16], ru[17])
-        st.step(float(run_log["t"][k]), state, ref, predict_s)
+        # the step's own horizon when the run logged it (--predict-ms auto varies it per step)
+        st.step(float(run_log["t"][k]), state, ref, float(run_log["predict"][k]) if "predict" in run_log else predict_s)
         states.append(state)
         ref_p[k], ref_yaw[k] = ref.p, ref.yaw
     rates_l = np.full((n, 3), np.nan)

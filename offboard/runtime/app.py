@@ -77,7 +77,9 @@ class FlyOptions:
     guided_nogps: bool = False
     return_home: bool = True
     spin_ms: float = 0.0
-    predict_ms: float = 0.0  # latency compensation: control the state predicted this far ahead
+    # latency compensation: control the state predicted this far ahead [ms]; "auto": by the link's delay,
+    # estimated online from TIMESYNC round trips and the state stamps (offboard/link/delay.py); 0: off
+    predict_ms: float | str = "auto"
     rt_priority: int = 0  # > 0: run the event loop thread SCHED_FIFO at this priority (Linux, needs the right)
     stale_ms: float = 200.0
     fence_radius_m: float = 60.0
@@ -144,6 +146,7 @@ def load_fly_scenario(opts: FlyOptions):
         raise ConfigError(f"--backend must be pymavlink or mavsdk, got {opts.backend!r}")
     if opts.backend == "mavsdk" and (opts.lockstep or (opts.connect is None and opts.personality != "px4")):
         raise ConfigError("the MAVSDK backend flies PX4 in real time only (no --lockstep, no ArduPilot)")
+    _predict_s(opts.predict_ms)  # a bad --predict-ms fails before anything starts
     sc = load_scenario(_resolve(opts.config))
     if opts.controller is not None:
         sc = sc.with_overrides(controller=opts.controller)
@@ -277,7 +280,10 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
     else:
         vehicle = MavlinkVehicle(url, tlog=tlog, profile=profile, on_statustext=statustext)
     loop = ControlLoop(vehicle, ctl, tm, limits, rate_hz=rate, lockstep=opts.lockstep, spin_s=opts.spin_ms * 1e-3,
-                       predict_s=opts.predict_ms * 1e-3)
+                       predict_s=_predict_s(opts.predict_ms))
+    if loop.predict_auto and loop.delay is None:
+        say(f"latency compensation off: the {vehicle.backend} backend gives no TIMESYNC round trips (--predict-ms N "
+            "sets a fixed horizon)")
     vehicle.on_state_batch = loop.on_state_batch
 
     def make_plan(p_now, yaw, on_ground, home):
@@ -368,6 +374,20 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
     return FlightResult(metrics, run_dir, flog, seq, loop, own_mock)
 
 
+def _predict_s(predict_ms) -> float | str:
+    """--predict-ms: "auto" or a number of milliseconds (0: off) -> the loop's predict_s."""
+    if isinstance(predict_ms, str):
+        if predict_ms.strip().lower() == "auto":
+            return "auto"
+        try:
+            predict_ms = float(predict_ms)
+        except ValueError:
+            raise ConfigError(f"--predict-ms must be 'auto' or a number of ms, got {predict_ms!r}") from None
+    if not (math.isfinite(predict_ms) and 0.0 <= predict_ms <= 1000.0):
+        raise ConfigError(f"--predict-ms must be 'auto' or 0..1000 ms, got {predict_ms!r}")
+    return predict_ms * 1e-3
+
+
 def _warm_up(ctl, make_plan, sc) -> None:
     """Load every compiled kernel before the loop runs (a first call can take ~0.5 s): the controller, the
     trajectory and plan code."""
@@ -418,6 +438,7 @@ def flight_log(loop: ControlLoop, seq: FlightSequence) -> dict:
         "rates_cmd": rec[:, REC_RATES], "flags": rec[:, REC_THRUST_SAT:REC_TORQUE_SAT + 1],
         "u_thrust": a[:, L.COL_U], "state_age": a[:, L.COL_AGE], "latency": a[:, L.COL_LAT],
         "ref_used": a[:, L.COL_REFUSED], "t_state": a[:, L.COL_TSTATE], "tx_seq": a[:, L.COL_TXSEQ],
+        "predict": a[:, L.COL_PREDICT],
     }
     return out
 
@@ -481,7 +502,12 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
             "link": vehicle.url,
             "bundled_mock": mock,
             "lockstep": opts.lockstep,
-            "predict_ms": opts.predict_ms,
+            # the horizon flown [ms]: the median over the controller's steps with "auto" (the per-step value is
+            # the CSV's predict column); predict_mode "auto" or "fixed"; delay_estimate: the link delay estimator
+            "predict_ms": (float(np.median(flog["predict"])) * 1e3 if len(flog["predict"]) else 0.0)
+            if loop.predict_auto else loop.predict_s * 1e3,
+            "predict_mode": "auto" if loop.predict_auto else ("off" if loop.predict_s == 0.0 else "fixed"),
+            "delay_estimate": loop.delay.summary() if loop.delay is not None else None,
             "final_mode": seq.final_mode,
             "final_armed": seq.final_armed,
             "handed_back_to": seq.handed_back_to,

@@ -10,7 +10,7 @@ UNITS = {
     "t": "s", "p": "m", "v": "m/s", "q": "", "w": "rad/s", "p_ref": "m", "yaw_ref": "rad", "e": "m",
     "S": "m/s", "X": "rad/s", "q_err": "", "q_d": "", "m_hat": "kg", "I_hat": "kg m^2", "thrust_n": "N",
     "rates_cmd": "rad/s", "torque_nm": "N m", "flags": "", "F": "N", "t_plan": "s", "segment": "", "plan": "",
-    "u_thrust": "", "state_age": "s", "latency": "s", "t_state": "s", "tx_seq": "",
+    "u_thrust": "", "state_age": "s", "latency": "s", "t_state": "s", "tx_seq": "", "predict": "s",
 }
 COMPONENTS = {3: ("x", "y", "z"), 4: ("x", "y", "z", "w")}  # other widths: name_0 .. (ref_used: see runtime/loop.py)
 FLAG_NAMES = ("thrust_sat", "tilt_sat", "rate_sat", "torque_sat")

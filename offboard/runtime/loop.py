@@ -50,7 +50,8 @@ COL_U, COL_AGE, COL_LAT, COL_CLAMP, COL_PLAN = _AFTER, _AFTER + 1, _AFTER + 2, _
 # (-1: not sent), which pairs the step with its frame in flight.tlog
 COL_REFUSED = slice(_AFTER + 5, _AFTER + 23)
 COL_TSTATE, COL_TXSEQ = _AFTER + 23, _AFTER + 24
-ROW_LEN = _AFTER + 25
+COL_PREDICT = _AFTER + 25  # the prediction horizon of this step [s] (fixed, or the link's delay estimate)
+ROW_LEN = _AFTER + 26
 
 
 def safe_command(cmd, m_hat_prev: float, gravity_m_s2: float, limits):
@@ -87,6 +88,7 @@ class LoopStats:
         self.rate_hz = rate_hz
         self.lockstep = lockstep
         self.lateness: list[float] = []
+        self.predict: list[float] = []
         self.tick_t: list[float] = []
         self.period: list[float] = []
         self.age: list[float] = []
@@ -126,6 +128,7 @@ class LoopStats:
             "state_to_setpoint_latency_ms": q(self.latency, ms),
             "compute_us": q(self.compute, 1e6),
             "cpu_per_step_us": q(self.cpu, 1e6),
+            "predict_ms": q(self.predict, ms),
         }
         if not self.lockstep:
             out["period_ms"] = q(self.period, ms)
@@ -148,7 +151,7 @@ class ControlLoop:
 
     def __init__(self, vehicle, controller: Controller, thrust_model: ThrustModel, limits: SafetyLimits, *,
                  rate_hz: float = 250.0, lockstep: bool = False, clock=time.monotonic, spin_s: float = 0.0,
-                 on_fault=None, lockstep_wall_stale_s: float = 2.0, predict_s: float = 0.0):
+                 on_fault=None, lockstep_wall_stale_s: float = 2.0, predict_s: float | str = 0.0):
         if not rate_hz > 0:
             raise ValueError(f"rate must be > 0 Hz, got {rate_hz}")
         self.vehicle = vehicle
@@ -162,7 +165,26 @@ class ControlLoop:
         self.spin_s = float(spin_s)
         self.on_fault = on_fault
         self.lockstep_wall_stale_s = lockstep_wall_stale_s
-        self.predict_s = float(predict_s)  # latency compensation: control the state this far ahead [s]
+        # latency compensation: control the state this far ahead [s], or "auto": by the link's delay estimate
+        # (vehicle.delay, offboard/link/delay.py), per step
+        self.predict_auto = predict_s == "auto"
+        self.predict_s = 0.0 if self.predict_auto else float(predict_s)
+        if not (math.isfinite(self.predict_s) and 0.0 <= self.predict_s <= 1.0):
+            raise ValueError(f"prediction must be 'auto' or 0..1000 ms, got {predict_s!r} s")
+        self.delay = getattr(vehicle, "delay", None) if self.predict_auto else None
+        if hasattr(vehicle, "time_base"):  # TIMESYNC round trips on the loop's time base
+            vehicle.time_base = self.now if lockstep else clock
+        # with "auto" the loop sends the TIMESYNC requests (10 Hz of its time base), each right behind a
+        # setpoint: it then queues on the uplink exactly as a setpoint does, and in lockstep it is stamped with
+        # the state the simulator holds for (a request sent between steps would be timed a period early)
+        self.timesync_period_s = 0.1
+        self._ts_next = -math.inf
+        self._ts_due = False
+        if self.delay is not None and hasattr(vehicle, "timesync_by_loop"):
+            vehicle.timesync_by_loop = True
+        else:
+            self._ts_next = math.inf
+        self.last_predict_s = 0.0
         self.stats = LoopStats(self.rate_hz, lockstep)
         self.mode = IDLE
         self.plan = None
@@ -327,6 +349,7 @@ class ControlLoop:
                 self._report(fault)
             blind = fault.blind
         sent = False
+        self._ts_due = (t if self.lockstep else now) >= self._ts_next and v.found
         if self.mode == FLY:
             if not blind:  # a blind setpoint is worse than the autopilot's own failsafe
                 sent = self._fly_step(t, now, state, rx)
@@ -340,6 +363,8 @@ class ControlLoop:
             stats.setpoints += 1
             if state is not None:
                 stats.latency.append(self.clock() - rx)
+            if self._ts_due:
+                self._ts_next = (t if self.lockstep else now) + self.timesync_period_s
         stats.compute.append(time.perf_counter() - c0)
         stats.cpu.append(time.thread_time() - cpu0)
 
@@ -347,6 +372,9 @@ class ControlLoop:
         self.last_rates = np.asarray(rates, dtype=float)
         self.last_thrust_n = float(thrust_n)
         try:
+            if self._ts_due:
+                return bool(self.vehicle.send_setpoint(self.last_rates, self.last_thrust_n, self.thrust_model,
+                                                       timesync=True))
             return bool(self.vehicle.send_setpoint(self.last_rates, self.last_thrust_n, self.thrust_model))
         except ValueError:
             return False
@@ -355,10 +383,15 @@ class ControlLoop:
         self._flew = True
         tp = t - self.t0
         measured = state
-        if self.predict_s > 0.0:
-            state = predict_state(state, self.predict_s)
-            tp += self.predict_s
-            t += self.predict_s
+        tau = self.predict_s
+        if self.delay is not None:
+            tau = self.delay.delay(t, state.t)  # (D2): t is the loop's time base, the TIMESYNC clock
+        self.last_predict_s = tau
+        self.stats.predict.append(tau)
+        if tau > 0.0:
+            state = predict_state(state, tau)
+            tp += tau
+            t += tau
         ref: Reference = self.plan.sample(tp)
         cmd = self.controller.update(t, state, ref)
         rec = cmd.rec
@@ -370,7 +403,7 @@ class ControlLoop:
         st.replaced += replaced
         sent = self._send(r, thrust)
         # the true tracking error: the state against the reference at the state's own time
-        if self.lockstep and self.predict_s == 0.0:
+        if self.lockstep and tau == 0.0:
             e_true = np.asarray(rec[REC_E], dtype=float)
             p_ref = ref.p
         else:
@@ -379,8 +412,8 @@ class ControlLoop:
             e_true = measured.p - p_ref
         err = float(np.linalg.norm(e_true))
         self.last_error_m = err
-        self.last_t_plan = tp - self.predict_s
-        seg_i = self.plan.segment_index(tp - self.predict_s) if hasattr(self.plan, "segment_index") else 0
+        self.last_t_plan = tp - tau
+        seg_i = self.plan.segment_index(tp - tau) if hasattr(self.plan, "segment_index") else 0
         if hasattr(self.plan, "segments"):
             self.segment = self.plan.segments[seg_i].name
         if self.check_envelope and self.home is not None:
@@ -392,8 +425,8 @@ class ControlLoop:
                 self._buf = np.concatenate([self._buf, np.empty_like(self._buf)])
             row = self._buf[self._n]
             self._n += 1
-            row[COL_T] = t - self.predict_s
-            row[COL_TPLAN] = tp - self.predict_s
+            row[COL_T] = t - tau
+            row[COL_TPLAN] = tp - tau
             row[COL_SEG] = seg_i
             row[3:6] = measured.p
             row[6:9] = measured.v
@@ -413,6 +446,7 @@ class ControlLoop:
             ru[15], ru[16], ru[17] = ref.yaw, ref.yaw_rate, ref.yaw_acc
             row[COL_TSTATE] = measured.t
             row[COL_TXSEQ] = self.stats.setpoints if sent else -1  # (counted after this step)
+            row[COL_PREDICT] = tau
         return sent
 
     def log_array(self) -> np.ndarray:
@@ -421,4 +455,4 @@ class ControlLoop:
 
 __all__ = ["ControlLoop", "LoopStats", "IDLE", "FLY", "HOLD", "KEEPALIVE", "SILENT", "ROW_LEN", "COL_T", "COL_TPLAN",
            "COL_SEG", "COL_STATE", "COL_PREF", "COL_YAWREF", "COL_ETRUE", "COL_REC", "COL_U", "COL_AGE",
-           "COL_LAT", "COL_CLAMP", "COL_PLAN", "COL_REFUSED", "COL_TSTATE", "COL_TXSEQ"]
+           "COL_LAT", "COL_CLAMP", "COL_PLAN", "COL_REFUSED", "COL_TSTATE", "COL_TXSEQ", "COL_PREDICT"]

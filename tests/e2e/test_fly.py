@@ -232,9 +232,11 @@ def test_two_second_link_outage_fails_safe_and_lands(tmp_path):
     assert not srv.autopilot.armed and srv.vehicle.on_ground and not srv.vehicle.crashed
 
 
-def _faulty_flight(tmp_path, predict_ms=0.0, **server_kw):
+def _faulty_flight(tmp_path, predict_ms="auto", on_server=None, **server_kw):
     sc = load_scenario(PAPER)
     mock = start_in_thread(sc.vehicle, personality="px4", lockstep=True, **server_kw)
+    if on_server is not None:
+        on_server(mock.server)
     try:
         res = fly(FlyOptions(config=PAPER, mission=FIRST, lockstep=True, connect=mock.url, run_dir=str(tmp_path),
                              plots=False, progress=False, predict_ms=predict_ms))
@@ -256,17 +258,40 @@ def test_ten_percent_loss_each_way(tmp_path):
     assert m["rmse_last_half_m"] < 0.03 and m["fly"]["max_error_mission_m"] < 0.1
 
 
-def test_twenty_ms_latency_with_jitter_each_way_compensated_by_prediction(tmp_path):
-    """40 ms round trip: uncompensated, these gains (attitude bandwidth 20 rad/s) ride the rate limit (0.19 m
-    RMS, measured); controlling the state predicted 40 ms ahead (--predict-ms 40) tracks as without latency."""
+def test_twenty_ms_latency_with_jitter_each_way_compensated_by_default(tmp_path):
+    """20 +- 5 ms each way, no --predict-ms: uncompensated, these gains (attitude bandwidth 20 rad/s) ride the
+    rate limit (0.19 m RMS, measured with --predict-ms 0); by default the link delay is estimated online from
+    TIMESYNC round trips and the state stamps (offboard/link/delay.py) and the loop predicts by it."""
     from sitl_mock.link_faults import LinkFaultSpec, LinkFaults
 
     lat = LinkFaultSpec(latency_ms=20.0, jitter_ms=5.0)
-    res, srv = _faulty_flight(tmp_path, predict_ms=40.0, link_faults=LinkFaults(up=lat, down=lat))
+    arrivals = []
+
+    def record(srv):  # when each setpoint reaches the autopilot (vehicle time): the true delay, for the check
+        handle = srv.autopilot.handle
+
+        def h(msg, now, src):
+            if msg.get_type() == "SET_ATTITUDE_TARGET":
+                arrivals.append(now)
+            return handle(msg, now, src)
+        srv.autopilot.handle = h
+
+    res, srv = _faulty_flight(tmp_path, predict_ms="auto", on_server=record,
+                              link_faults=LinkFaults(up=lat, down=lat))
     m = res.metrics
-    assert m["ok"], (m["failure"], m["fly"]["events"])
-    assert m["fly"]["final_mode"] == "AUTO.LAND" and not srv.autopilot.armed and not srv.vehicle.crashed
-    assert m["rmse_last_half_m"] < 0.03 and m["fly"]["max_error_mission_m"] < 0.06
+    f = m["fly"]
+    assert m["ok"], (m["failure"], f["events"])
+    assert f["final_mode"] == "AUTO.LAND" and not srv.autopilot.armed and not srv.vehicle.crashed
+    assert f["predict_mode"] == "auto" and f["delay_estimate"]["ready"]
+    # the horizon flown is the true state-to-actuation delay of each setpoint (median within 2 ms)
+    log = res.log
+    seq = log["tx_seq"].astype(int)
+    ok = (seq >= 0) & (seq < len(arrivals))
+    true_tau = np.asarray(arrivals)[seq[ok]] - log["t_state"][ok]
+    assert 0.04 <= np.median(true_tau) <= 0.05  # 20 ms + 20 ms, the order kept, 4 ms lockstep ticks
+    assert abs(np.median(log["predict"][ok]) - np.median(true_tau)) < 0.002
+    assert f["predict_ms"] == pytest.approx(np.median(log["predict"]) * 1e3)
+    assert m["rmse_last_half_m"] <= 0.02 and f["max_error_mission_m"] < 0.06
     assert m["saturation_fraction"]["rate"] < 0.01
 
 

@@ -1,0 +1,130 @@
+"""The link delay estimator (offboard/link/delay.py) and how the loop predicts by it, without a network."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+
+from offboard.link.delay import LinkDelay
+from offboard.runtime.loop import ControlLoop
+from offboard.runtime.safety import SafetyLimits
+from offboard.state import VehicleState
+from offboard.trajectory import Hover
+
+from test_runtime import TM, FakeVehicle, SlowController
+
+
+def _link(est, *, offset, up, down, rate=1.0, n=40, period=0.1, jitter=0.0, seed=1, t0=5.0):
+    """Feed `n` TIMESYNC round trips of a link whose vehicle clock is offset + rate * ours; returns the true
+    state-to-actuation delay of a state received now (stamped down earlier, sent on at once)."""
+    rng = random.Random(seed)
+    for k in range(n):
+        sent = t0 + k * period
+        u = up + jitter * (2 * rng.random() - 1)
+        d = down + jitter * (2 * rng.random() - 1)
+        tc1 = offset + rate * (sent + u)
+        est.add_timesync(sent, sent + u + d, tc1)
+    return sent
+
+
+@pytest.mark.parametrize("up,down", [(0.02, 0.02), (0.005, 0.035), (0.03, 0.001)])
+def test_delay_is_uplink_plus_state_age_whatever_the_clock_offset_and_asymmetry(up, down):
+    est = LinkDelay()
+    offset = 1234.567  # the vehicle booted long before us
+    now = _link(est, offset=offset, up=up, down=down)
+    assert est.ready
+    # a state sampled at vehicle time T arrives `down` later; its setpoint, sent at once, arrives `up` after that
+    t_state = offset + (now - down)
+    assert est.delay(now, t_state) == pytest.approx(up + down, abs=1e-9)
+    # a state that waited 3 ms more in our hands is 3 ms older when its setpoint lands
+    assert est.delay(now + 0.003, t_state) == pytest.approx(up + down + 0.003, abs=1e-9)
+    assert est.summary()["rtt_ms"] == pytest.approx((up + down) * 1e3, abs=1e-6)
+
+
+def test_a_vehicle_clock_at_another_rate_is_fitted():
+    est = LinkDelay()
+    rate = 0.9  # a SITL vehicle running at 90 % of real time
+    now = _link(est, offset=10.0, up=0.02, down=0.02, rate=rate)
+    assert est.summary()["clock_rate"] == pytest.approx(rate, rel=1e-6)
+    later = now + 1.0  # 1 s after the last round trip: a rate-1 model would be 100 ms off
+    t_state = 10.0 + rate * (later - 0.02)
+    assert est.delay(later, t_state) == pytest.approx(rate * 0.04, abs=1e-6)
+
+
+def test_jitter_is_averaged_and_late_replies_are_not_used():
+    est = LinkDelay()
+    now = _link(est, offset=0.0, up=0.02, down=0.02, jitter=0.005, n=32)
+    assert est.delay(now, now - 0.02) == pytest.approx(0.04, abs=0.003)
+    for k in range(10):  # replies stuck 300 ms in a queue: rejected by their round trip
+        est.add_timesync(now + 0.1 * k, now + 0.1 * k + 0.34, now + 0.1 * k + 0.32)
+    assert est.delay(now, now - 0.02) == pytest.approx(0.04, abs=0.003)
+    assert not est.add_timesync(now, now + 0.6, now + 0.3)  # beyond max_rtt_s
+    assert not est.add_timesync(now, now - 0.001, now)  # a reply before its request
+
+
+def test_no_estimate_means_no_prediction_and_a_wild_one_is_clipped():
+    est = LinkDelay(min_samples=3, max_delay_s=0.25)
+    assert not est.ready and est.delay(1.0, 0.5) == 0.0
+    est.add_timesync(0.0, 0.01, 0.005)
+    est.add_timesync(0.1, 0.11, 0.105)
+    assert est.delay(0.2, 0.19) == 0.0  # two samples: not yet
+    est.add_timesync(0.2, 0.21, 0.205)
+    assert est.delay(0.2, 0.195) == pytest.approx(0.01)
+    assert est.delay(0.2, -5.0) == 0.25 and est.clipped == 1  # a state 5 s old: at most max_delay_s
+
+
+class DelayVehicle(FakeVehicle):
+    """A FakeVehicle with the link's delay estimator, fed 40 ms round trips, 20 ms uplink, clock offset 100 s."""
+
+    def __init__(self):
+        super().__init__()
+        self.delay = LinkDelay()
+        self.time_base = None
+        self.timesync_by_loop = False
+        self.found = True
+        self.timesync_flags = []
+        _link(self.delay, offset=100.0, up=0.02, down=0.02, t0=-5.0, n=40)
+
+    def send_setpoint(self, rates, thrust_n, tm, timesync=False):
+        self.timesync_flags.append(timesync)
+        return super().send_setpoint(rates, thrust_n, tm)
+
+
+def test_auto_prediction_uses_the_estimate_per_step_and_zero_turns_it_off():
+    veh = DelayVehicle()
+    loop = ControlLoop(veh, SlowController(), TM, SafetyLimits(), rate_hz=250.0, predict_s="auto",
+                       clock=lambda: 1.0)
+    assert veh.timesync_by_loop and veh.time_base is loop.clock
+    loop.fly(Hover([0, 0, -2]), t0=0.0)
+    # a state sampled 20 ms before "now" (vehicle clock 100 + t), moving north at 1 m/s
+    veh.state = VehicleState.make(t=100.0 + 1.0 - 0.02, p=(0, 0, -2), v=(1.0, 0, 0))
+    veh.state_rx = 1.0
+    loop._step(1.0)
+    assert loop.last_predict_s == pytest.approx(0.04, abs=1e-6)
+    assert loop.stats.predict[-1] == pytest.approx(0.04, abs=1e-6)
+    row = loop.log_array()[-1]
+    from offboard.runtime.loop import COL_PREDICT, COL_T
+
+    assert row[COL_PREDICT] == pytest.approx(0.04, abs=1e-6) and row[COL_T] == pytest.approx(1.0)
+    assert veh.timesync_flags == [True]  # the first setpoint carries a TIMESYNC request, the next 0.1 s none
+    loop._step(1.0)
+    assert veh.timesync_flags == [True, False]
+    off = ControlLoop(DelayVehicle(), SlowController(), TM, SafetyLimits(), predict_s=0.0)
+    assert off.delay is None and not off.vehicle.timesync_by_loop
+    fixed = ControlLoop(DelayVehicle(), SlowController(), TM, SafetyLimits(), predict_s=0.03)
+    assert fixed.delay is None and fixed.predict_s == 0.03
+    with pytest.raises(ValueError):
+        ControlLoop(DelayVehicle(), SlowController(), TM, SafetyLimits(), predict_s=-0.01)
+
+
+def test_predict_ms_option_parsing():
+    from offboard.config import ConfigError
+    from offboard.runtime.app import _predict_s
+
+    assert _predict_s("auto") == "auto" and _predict_s("AUTO ") == "auto"
+    assert _predict_s("40") == pytest.approx(0.04) and _predict_s(0) == 0.0
+    for bad in ("soon", "-5", "nan", 5000):
+        with pytest.raises(ConfigError, match="--predict-ms"):
+            _predict_s(bad)
