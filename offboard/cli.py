@@ -108,7 +108,7 @@ def cmd_fly(args) -> int:
         personality=args.personality, duration_s=args.duration, end=args.end, on_fault=args.on_fault,
         run_dir=args.run_dir, plots=not args.no_plots, progress=not args.quiet,
         set_guid_options=args.set_guid_options, guided_nogps=args.guided_nogps, return_home=not args.no_return,
-        spin_ms=args.spin_ms, rt_priority=args.rt_priority, predict_ms=args.predict_ms, stale_ms=args.stale_ms, fence_radius_m=args.fence_radius, ceiling_m=args.ceiling,
+        spin_ms=args.spin_ms, rt_priority=args.rt_priority, trigger=args.trigger, predict_ms=args.predict_ms, stale_ms=args.stale_ms, fence_radius_m=args.fence_radius, ceiling_m=args.ceiling,
         seed=args.seed)
     out = sys.stderr if args.json else sys.stdout
     res = fly(opts, out=out)
@@ -124,6 +124,18 @@ def cmd_fly(args) -> int:
         if args.report is not None:
             print(f"  report                             {res.metrics['report']}")
     return 0 if res.ok else (130 if res.metrics["fly"]["outcome"] == "aborted" else 1)
+
+
+def _rt_priority(s: str):
+    if s.strip().lower() == "auto":
+        return "auto"
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"auto or a SCHED_FIFO priority 0..99, got {s!r}") from None
+    if not 0 <= v <= 99:
+        raise argparse.ArgumentTypeError(f"auto or a SCHED_FIFO priority 0..99, got {s!r}")
+    return v
 
 
 def _positive(s: str) -> float:
@@ -188,8 +200,12 @@ def build_parser() -> argparse.ArgumentParser:
     fp.add_argument("--predict-ms", default="auto", metavar="MS|auto", help="latency compensation: control the "
                     "state predicted MS ahead; auto (default): by the link delay estimated online from TIMESYNC round "
                     "trips and the state stamps; 0: off")
-    fp.add_argument("--rt-priority", type=int, default=0, metavar="N", help="run the control loop SCHED_FIFO at "
-                    "priority N (Linux; needs CAP_SYS_NICE)")
+    fp.add_argument("--rt-priority", type=_rt_priority, default="auto", metavar="N|auto", help="the control loop's "
+                    "priority in real time: auto (default) SCHED_FIFO 10 where permitted, else nice -10, else normal; "
+                    "N: SCHED_FIFO N (Linux; needs CAP_SYS_NICE); 0: leave it")
+    fp.add_argument("--trigger", choices=("state", "timer"), default="state", help="real time: a control step on "
+                    "each new state at most --rate per second, with keepalive steps while the state is late "
+                    "(state, default), or on a fixed --rate timer (timer)")
     fp.add_argument("--seed", type=int, default=0, help="the bundled mock's seed")
     fp.add_argument("--run-dir", help="run folder (default runs/<timestamp>)")
     fp.add_argument("--no-plots", action="store_true")

@@ -5,6 +5,7 @@ Frames and units: world NED [m, m/s], body FRD [rad/s], quaternion scalar-last b
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,13 +35,10 @@ class VehicleState:
         return VehicleState(float(t), _vec(p), _vec(v), _vec(q, 4), _vec(w))
 
     def is_finite(self) -> bool:
-        return bool(
-            np.isfinite(self.t)
-            and np.all(np.isfinite(self.p))
-            and np.all(np.isfinite(self.v))
-            and np.all(np.isfinite(self.q))
-            and np.all(np.isfinite(self.w))
-        )
+        # one sum instead of 13 checks (on every control step): a NaN or an infinity anywhere makes it non-finite
+        # (and so does a sum beyond 1e308 of finite entries, which is no state either)
+        s = float(self.p.sum() + self.v.sum() + self.q.sum() + self.w.sum())
+        return math.isfinite(self.t) and math.isfinite(s)
 
 
 class Reference:

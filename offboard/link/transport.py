@@ -7,7 +7,16 @@ frame -- are counted in ``stats`` and dropped; nothing a peer sends raises out o
 both ways can be recorded in a .tlog (``tlog=``).
 
 Datagram links parse each datagram on its own (a frame never spans datagrams); stream links (TCP, serial)
-keep the parser's buffer across reads.  Serial ports are opened with termios in raw mode and driven by the
+keep the parser's buffer across reads.
+
+The receive fast path (datagram links, when the consumer names the message ids it handles, ``wanted``): an
+autopilot packs a dozen messages into one datagram (PX4 fills a buffer per mavlink iteration) and decoding
+them all in pymavlink costs ~50 us each -- before the state in the same datagram reaches the control step.
+So the datagram is split into frames by their headers (a few bytes each, no decode), the frames whose id is
+in ``first`` (the state messages) are decoded and handed on first, then ``on_first()`` runs (the control
+step), then the rest of ``wanted`` is decoded; frames nobody handles are not decoded at all (counted in
+``stats.rx_skipped``, still recorded in the tlog).  Garbage between frames and truncated frames are counted
+as bad input as before; a bad CRC is seen on the frames that are decoded.  Serial ports are opened with termios in raw mode and driven by the
 event loop's reader (no pyserial, no thread), so a pty pair tests them.
 """
 
@@ -34,6 +43,7 @@ class LinkStats:
     rx_messages: int = 0
     rx_bytes: int = 0
     rx_bad: int = 0  # frames dropped: bad CRC, garbage, truncated
+    rx_skipped: int = 0  # frames not decoded: no consumer for their id (the fast path, see the module docstring)
     tx_messages: int = 0
     tx_errors: int = 0
     bad_reasons: dict = field(default_factory=dict)
@@ -46,7 +56,7 @@ class MavlinkConnection:
     """
 
     def __init__(self, url: str, on_message, *, sysid: int = 1, compid: int = MAV_COMP_ID_ONBOARD_COMPUTER,
-                 clock=time.monotonic, tlog=None, wall_clock=time.time):
+                 clock=time.monotonic, tlog=None, wall_clock=time.time, wanted=None, first=(), on_first=None):
         self.address: LinkAddress = parse_link_url(url)
         self.on_message = on_message
         self.sysid, self.compid = sysid, compid
@@ -60,6 +70,9 @@ class MavlinkConnection:
         self._peer = None  # udp: where to send
         self._fd = None  # serial
         self._loop: asyncio.AbstractEventLoop | None = None
+        self.wanted = None if wanted is None else frozenset(int(i) for i in wanted)
+        self.first = frozenset(int(i) for i in first)
+        self.on_first = on_first
 
     @staticmethod
     def _new_parser():
@@ -140,6 +153,10 @@ class MavlinkConnection:
     def _feed(self, data: bytes, *, stream: bool, addr=None) -> None:
         t_rx = self.clock()
         self.stats.rx_bytes += len(data)
+        if not stream and self.wanted is not None:
+            if self._feed_split(data, t_rx) and addr is not None and self.address.scheme == "udpin":
+                self._peer = addr
+            return
         if not stream:
             self._parser = self._new_parser()  # a datagram's leftovers never join the next one
         try:
@@ -163,6 +180,78 @@ class MavlinkConnection:
                 log.exception("link %s: message handler failed on %s", self.address, msg.get_type())
         if got_valid and addr is not None and self.address.scheme == "udpin":
             self._peer = addr
+
+    def _feed_split(self, data: bytes, t_rx: float) -> bool:
+        """The fast path (module docstring); True if a valid frame was delivered."""
+        n = len(data)
+        i = 0
+        firsts, rest = [], []
+        wanted, first = self.wanted, self.first
+        tlog = self.tlog
+        t_wall = self.wall_clock() if tlog is not None else 0.0
+        while i < n:
+            magic = data[i]
+            if magic == 0xFD:
+                if i + 10 > n:
+                    self._bad("truncated frame: header")
+                    break
+                end = i + 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
+                mid = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
+            elif magic == 0xFE:
+                if i + 6 > n:
+                    self._bad("truncated frame: header")
+                    break
+                end = i + 8 + data[i + 1]
+                mid = data[i + 5]
+            else:
+                j = i + 1
+                while j < n and data[j] not in (0xFD, 0xFE):
+                    j += 1
+                self._bad(f"garbage bytes: {j - i} before a frame")
+                i = j
+                continue
+            if end > n:
+                self._bad(f"truncated frame: {n - i} of {end - i} bytes")
+                break
+            if mid in wanted:
+                (firsts if mid in first else rest).append((i, end))
+            else:
+                self.stats.rx_skipped += 1
+                self.stats.rx_messages += 1
+                if tlog is not None:
+                    tlog.write(data[i:end], t_wall)
+            i = end
+        got = self._decode(data, firsts, t_rx, t_wall)
+        if firsts and self.on_first is not None:
+            try:
+                self.on_first()
+            except Exception:  # noqa: BLE001
+                log.exception("link %s: on_first failed", self.address)
+        return self._decode(data, rest, t_rx, t_wall) or got
+
+    def _decode(self, data: bytes, spans, t_rx: float, t_wall: float) -> bool:
+        got = False
+        for a, b in spans:
+            try:
+                msgs = self._parser.parse_buffer(data[a:b]) or []
+            except Exception as exc:  # noqa: BLE001
+                self._bad(f"parser error: {exc}")
+                msgs = []
+            if self._parser.buf_len():
+                self._parser = self._new_parser()
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    self._bad(getattr(msg, "reason", "bad data"))
+                    continue
+                got = True
+                self.stats.rx_messages += 1
+                if self.tlog is not None:
+                    self.tlog.write(msg.get_msgbuf(), t_wall)
+                try:
+                    self.on_message(msg, t_rx)
+                except Exception:  # noqa: BLE001
+                    log.exception("link %s: message handler failed on %s", self.address, msg.get_type())
+        return got
 
     def _bad(self, reason: str) -> None:
         self.stats.rx_bad += 1

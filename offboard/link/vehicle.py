@@ -12,8 +12,9 @@ that latency compensation predicts by.  The TIMESYNC stamps are taken on ``time_
 the control loop sets it to its own time base, the vehicle time of the newest state).
 
 State batches: messages of one datagram are handed to us one by one; when a datagram has produced a new
-state, ``on_state_batch()`` is called once, after the whole datagram (``loop.call_soon``).  In lockstep the
-control loop runs exactly one step per batch.
+state, ``on_state_batch()`` is called once: on a datagram link right after the datagram's state messages,
+which the link decodes first (the rest of the datagram is decoded after the control step), on a stream link
+after the whole read (``loop.call_soon``).  In lockstep the control loop runs exactly one step per batch.
 
 The same interface (``state``, ``state_rx``, ``mode``, ``armed``, ``command``, ``set_mode``, ``send_setpoint``,
 ...) is what an alternative backend (MAVSDK) implements.
@@ -48,6 +49,15 @@ MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "U
 MAV_LANDED_STATE_ON_GROUND = 1
 SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
             7: "DEBUG"}
+
+
+#: the messages _on_message handles (the link decodes no other: offboard/link/transport.py), the state ones first
+STATE_IDS = (mavlink2.MAVLINK_MSG_ID_ODOMETRY, mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+             mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink2.MAVLINK_MSG_ID_ATTITUDE)
+HANDLED_IDS = STATE_IDS + (mavlink2.MAVLINK_MSG_ID_HEARTBEAT, mavlink2.MAVLINK_MSG_ID_COMMAND_ACK,
+                           mavlink2.MAVLINK_MSG_ID_PARAM_VALUE, mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+                           mavlink2.MAVLINK_MSG_ID_HOME_POSITION, mavlink2.MAVLINK_MSG_ID_STATUSTEXT,
+                           mavlink2.MAVLINK_MSG_ID_TIMESYNC)
 
 
 class LinkTimeout(Exception):
@@ -121,7 +131,8 @@ class MavlinkVehicle(VehicleEvents):
                  sysid: int = 1, compid: int = 191, on_statustext=None, on_state_batch=None):
         self.url = url
         self.clock = clock
-        self.conn = MavlinkConnection(url, self._on_message, sysid=sysid, compid=compid, clock=clock, tlog=tlog)
+        self.conn = MavlinkConnection(url, self._on_message, sysid=sysid, compid=compid, clock=clock, tlog=tlog,
+                                      wanted=HANDLED_IDS, first=STATE_IDS, on_first=self._batch_done)
         self.profile = profile
         self.assembler = StateAssembler()
         self.target_system: int | None = None
@@ -228,6 +239,8 @@ class MavlinkVehicle(VehicleEvents):
         self._changed.set()
 
     def _batch_done(self) -> None:
+        if not self._batch_pending:
+            return
         self._batch_pending = False
         new, anything = self._batch_new_state, self._batch_any_state
         self._batch_new_state = self._batch_any_state = False

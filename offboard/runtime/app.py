@@ -80,7 +80,10 @@ class FlyOptions:
     # latency compensation: control the state predicted this far ahead [ms]; "auto": by the link's delay,
     # estimated online from TIMESYNC round trips and the state stamps (offboard/link/delay.py); 0: off
     predict_ms: float | str = "auto"
-    rt_priority: int = 0  # > 0: run the event loop thread SCHED_FIFO at this priority (Linux, needs the right)
+    # the event loop thread's priority in real time (offboard/runtime/priority.py): "auto" SCHED_FIFO 10 where
+    # permitted, else nice -10, else normal (said in events.log); N > 0: SCHED_FIFO N; 0: leave it
+    rt_priority: int | str = "auto"
+    trigger: str = "state"  # real time: "state" (a step on each new state, runtime/loop.py) or "timer" (fixed)
     stale_ms: float = 200.0
     fence_radius_m: float = 60.0
     ceiling_m: float = 40.0
@@ -280,7 +283,7 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
     else:
         vehicle = MavlinkVehicle(url, tlog=tlog, profile=profile, on_statustext=statustext)
     loop = ControlLoop(vehicle, ctl, tm, limits, rate_hz=rate, lockstep=opts.lockstep, spin_s=opts.spin_ms * 1e-3,
-                       predict_s=_predict_s(opts.predict_ms))
+                       predict_s=_predict_s(opts.predict_ms), trigger=opts.trigger)
     if loop.predict_auto and loop.delay is None:
         say(f"latency compensation off: the {vehicle.backend} backend gives no TIMESYNC round trips (--predict-ms N "
             "sets a fixed horizon)")
@@ -308,12 +311,7 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
         except (NotImplementedError, RuntimeError, ValueError):
             pass
     _warm_up(ctl, make_plan, sc)
-    if opts.rt_priority > 0:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(opts.rt_priority))
-            say(f"real-time scheduling: SCHED_FIFO priority {opts.rt_priority}")
-        except (AttributeError, OSError) as exc:
-            say(f"warning: cannot use SCHED_FIFO ({exc}); running at normal priority")
+    restore_priority = _priority(opts, say)
     stop = asyncio.Event()
     wall0 = time.perf_counter()
     say(f"offboard fly: {sc.name} / {sc.controller} at {rate:g} Hz, mission {mission.name} ({mission.duration_s:g} s), "
@@ -353,6 +351,7 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
         for sig in installed:
             aio.remove_signal_handler(sig)
         await vehicle.close()
+        restore_priority()
         tlog.close()
         if own_mock is not None and mock is None:
             own_mock.stop()
@@ -372,6 +371,17 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
             say(f"plots failed: {exc}")
     events_f.close()
     return FlightResult(metrics, run_dir, flog, seq, loop, own_mock)
+
+
+def _priority(opts: FlyOptions, say):
+    """Raise the loop thread's priority in real time (nothing to gain in lockstep); returns the undo."""
+    from offboard.runtime.priority import raise_priority
+
+    if opts.lockstep:
+        return lambda: None
+    text, restore = raise_priority(opts.rt_priority)
+    say(text)
+    return restore
 
 
 def _predict_s(predict_ms) -> float | str:

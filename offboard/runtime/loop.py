@@ -1,27 +1,48 @@
-"""The fixed-rate control loop: newest state -> Controller.update -> clamps -> SET_ATTITUDE_TARGET.
+"""The control loop: newest state -> Controller.update -> clamps -> SET_ATTITUDE_TARGET.
 
-Two clocks, one step:
+Three ways to step, one step:
 
-* **real time** (default): ticks at ``rate_hz`` on deadlines of the loop's clock (``time.monotonic``):
-  deadline k is ``t_start + k / rate_hz`` -- never ``sleep(dt)`` after the work, so nothing drifts.  The
-  asyncio sleep wakes up to ~1 ms late (the event loop's timer resolution); ``spin_s`` busy-waits the last
-  part for a tighter period (it costs that much CPU per tick).  A tick that ends after the next deadline is
-  an *overrun*; deadlines already missed are skipped (counted), never run in a burst.
+* **real time, state-triggered** (default, ``trigger="state"``): a step runs as soon as a datagram has produced
+  a new state -- inside the link's receive callback, no task switch, no timer between the state and its
+  setpoint.  The step rate is held at ``rate_hz`` by a token bucket (``rate_hz`` tokens per second, at most
+  ``burst`` in hand; a step takes one): states faster than the rate are merged (the newest is used once a
+  token is there), and when no new state has come ``keepalive_periods`` periods after the last step, a
+  *keepalive* step runs on the newest state (predicted forward by its age when prediction is on) and then
+  one each period until a state comes.  So setpoints follow each state at once, their stream never exceeds
+  ``rate_hz`` on average nor ``burst`` back to back, never stops while the state is late (the stale check
+  still applies), and the controllers, which integrate their adaptation with the nominal dt = 1/rate_hz,
+  see rate_hz steps per second whatever the autopilot's state rate (PX4 streams ODOMETRY at its estimator
+  rate, ~half of 250 Hz on the real SITL).
+* **real time, fixed timer** (``trigger="timer"``: the former behaviour): ticks at ``rate_hz`` on deadlines of
+  the loop's clock (``time.monotonic``): deadline k is ``t_start + k / rate_hz`` -- never ``sleep(dt)`` after
+  the work, so nothing drifts.  The asyncio sleep wakes up to ~1 ms late (the event loop's timer
+  resolution); ``spin_s`` busy-waits the last part for a tighter period (it costs that much CPU per tick).  A
+  tick that ends after the next deadline is an *overrun*; deadlines already missed are skipped (counted).
 * **lockstep** (the bundled mock's lockstep mode): one step per received state batch, on *vehicle* time (the
   state's timestamp); the setpoint is the answer the mock waits for before it advances its physics.
 
 The link callbacks only store the newest state (offboard/link/vehicle.py), so I/O never blocks a step and a
 step never waits for I/O.  What a step sends is decided by the flight sequence through ``idle()``,
 ``fly(plan)``, ``keepalive()`` and ``silent()``; safety (offboard/runtime/safety.py) is checked on every
-step and a fault is reported once to ``on_fault``.
+step and a fault is reported once to ``on_fault``.  The setpoint leaves first; the step's log row, envelope
+check and statistics are written after it.
 
-Measured (``LoopStats``): tick lateness and period (real time), overruns and skipped ticks, state age at the
-step, state-to-setpoint latency (state receive -> setpoint sent), step compute time and thread CPU time.
+Measured (``LoopStats``, see ``summary()``): state-to-setpoint latency (a new state's datagram received ->
+the first setpoint computed from it handed to the socket; keepalive steps and timer ticks on a state already
+used are not answers to it and not counted), the state age at the step, compute and thread CPU time per step, the
+prediction horizon; the period: in state-triggered mode the *period jitter* is, for consecutive steps on
+consecutive new states, |(interval between the two setpoints) - (interval between the two states'
+arrivals)| -- the timing noise the loop adds to the state stream, 0 for a loop that answers every state
+after the same delay (the stream's own jitter is the link's and the autopilot's, reported as
+``state_interval_ms``); in timer mode it is |tick period - 1/rate_hz|, with tick lateness, overruns and
+skipped ticks.
 """
 
 from __future__ import annotations
 
 import asyncio
+import gc
+import logging
 import math
 import time
 
@@ -33,7 +54,10 @@ from offboard.runtime.safety import Fault, SafetyLimits, check_envelope, check_s
 from offboard.math.rotations import quat_from_axis_angle, quat_mul
 from offboard.state import Reference, VehicleState
 
+log = logging.getLogger("offboard.loop")
+
 IDLE, FLY, HOLD, KEEPALIVE, SILENT = "idle", "fly", "hold", "keepalive", "silent"
+TRIGGERS = ("state", "timer")
 
 # one log row per FLY step: t, t_plan, segment index, state (13), p_ref (3), yaw_ref, e_true (3), record,
 # normalized thrust, state age, latency, clamped
@@ -84,9 +108,15 @@ def _pct(xs, q) -> float | None:
 class LoopStats:
     """Timing of the loop (seconds in the arrays, milliseconds / microseconds in the summary)."""
 
-    def __init__(self, rate_hz: float, lockstep: bool):
+    def __init__(self, rate_hz: float, lockstep: bool, trigger: str = "timer"):
         self.rate_hz = rate_hz
         self.lockstep = lockstep
+        self.trigger = trigger
+        self.jitter: list[float] = []  # state-triggered: |d(send) - d(rx)| of consecutive new-state steps
+        self.state_interval: list[float] = []  # between the arrivals of consecutive stepped states
+        self.keepalive_lateness: list[float] = []
+        self.keepalive_steps = 0
+        self.deferred_steps = 0  # a new state waited for a token
         self.lateness: list[float] = []
         self.predict: list[float] = []
         self.tick_t: list[float] = []
@@ -113,8 +143,10 @@ class LoopStats:
             return {"p50": _scale(_pct(xs, 50), scale), "p99": _scale(_pct(xs, 99), scale),
                     "max": _scale(max(xs) if xs else None, scale)}
 
+        state_trig = not self.lockstep and self.trigger == "state"
         out = {
-            "mode": "lockstep" if self.lockstep else "real time",
+            "mode": "lockstep" if self.lockstep else f"real time, {'state-triggered' if state_trig else 'fixed timer'}",
+            "trigger": None if self.lockstep else self.trigger,
             "rate_hz": self.rate_hz,
             "steps": self.steps,
             "setpoints_sent": self.setpoints,
@@ -130,7 +162,14 @@ class LoopStats:
             "cpu_per_step_us": q(self.cpu, 1e6),
             "predict_ms": q(self.predict, ms),
         }
-        if not self.lockstep:
+        if state_trig:
+            out["period_ms"] = q(self.period, ms)
+            out["period_jitter_ms"] = q(self.jitter, ms)
+            out["state_interval_ms"] = q(self.state_interval, ms)
+            out["keepalive_steps"] = self.keepalive_steps
+            out["keepalive_lateness_ms"] = q(self.keepalive_lateness, ms)
+            out["deferred_steps"] = self.deferred_steps
+        elif not self.lockstep:
             out["period_ms"] = q(self.period, ms)
             out["period_jitter_ms"] = q([abs(p - 1.0 / self.rate_hz) for p in self.period], ms)
             out["tick_lateness_ms"] = q(self.lateness, ms)
@@ -151,9 +190,20 @@ class ControlLoop:
 
     def __init__(self, vehicle, controller: Controller, thrust_model: ThrustModel, limits: SafetyLimits, *,
                  rate_hz: float = 250.0, lockstep: bool = False, clock=time.monotonic, spin_s: float = 0.0,
-                 on_fault=None, lockstep_wall_stale_s: float = 2.0, predict_s: float | str = 0.0):
+                 on_fault=None, lockstep_wall_stale_s: float = 2.0, predict_s: float | str = 0.0,
+                 trigger: str = "state", burst: float = 3.0, keepalive_periods: float = 1.5,
+                 max_rate_factor: float = 1.25):
         if not rate_hz > 0:
             raise ValueError(f"rate must be > 0 Hz, got {rate_hz}")
+        if trigger not in TRIGGERS:
+            raise ValueError(f"trigger must be one of {TRIGGERS}, got {trigger!r}")
+        if not (burst >= 1.0 and keepalive_periods >= 1.0 and max_rate_factor >= 1.0):
+            raise ValueError(f"burst, keepalive_periods and max_rate_factor must be >= 1, got {burst!r}, "
+                             f"{keepalive_periods!r}, {max_rate_factor!r}")
+        self.max_rate_hz = float(rate_hz) * float(max_rate_factor)
+        self.trigger = trigger
+        self.burst = float(burst)
+        self.keepalive_periods = float(keepalive_periods)
         self.vehicle = vehicle
         self.controller = controller
         self.thrust_model = thrust_model
@@ -185,7 +235,18 @@ class ControlLoop:
         else:
             self._ts_next = math.inf
         self.last_predict_s = 0.0
-        self.stats = LoopStats(self.rate_hz, lockstep)
+        self.stats = LoopStats(self.rate_hz, lockstep, trigger)
+        # state-triggered real time
+        self._running = False
+        self._tokens = self.burst
+        self._t_tokens = 0.0
+        self._deferred = None  # the TimerHandle of a state step that waits for a token
+        self._last_step_t = -math.inf
+        self._last_state_step = None  # (send time, rx) of the last step on a new state
+        self._aio = None
+        self._ka_handle = None  # the keepalive TimerHandle, re-armed by every step
+        self._ka_due = 0.0
+        self._sent_at = None  # loop clock when the step's setpoint left (None: nothing sent)
         self.mode = IDLE
         self.plan = None
         self.plan_id = 0  # each fly() is a new plan (its rows carry the id)
@@ -247,19 +308,114 @@ class ControlLoop:
         self.mode = SILENT
 
     def on_state_batch(self) -> None:
-        """The backend's hook: a datagram produced a new state."""
-        self._batch.set()
+        """The backend's hook: a datagram produced a new state.  Lockstep: wakes the loop; state-triggered
+        real time: steps now (a token in hand) or as soon as the bucket has one."""
+        if self.lockstep or self.trigger != "state":
+            self._batch.set()
+            return
+        if not self._running or self._deferred is not None or self.vehicle.state is self._prev_used:
+            return  # not running, a step is already due (it will take the newest state), or no new state
+        now = self.clock()
+        self._refill(now)
+        if self._tokens >= 1.0:
+            self._guarded_step(now, False)
+        else:
+            self.stats.deferred_steps += 1
+            wait = (1.0 - self._tokens) / self.max_rate_hz
+            self._deferred = asyncio.get_running_loop().call_later(wait, self._deferred_step)
+
+    def _refill(self, now: float) -> None:
+        self._tokens = min(self.burst, self._tokens + (now - self._t_tokens) * self.max_rate_hz)
+        self._t_tokens = now
+
+    def _deferred_step(self) -> None:
+        self._deferred = None
+        if self._running:
+            now = self.clock()
+            self._refill(now)
+            self._guarded_step(now, False)
+
+    def _guarded_step(self, now: float, keepalive: bool) -> None:
+        """One state-triggered (or keepalive) step, from a callback: an exception is logged, never raised into
+        the event loop's receive path."""
+        self._tokens = max(0.0, self._tokens - 1.0)
+        self._last_step_t = now
+        new_state = self.vehicle.state is not self._prev_used
+        try:
+            self._step(now)
+        except Exception:  # noqa: BLE001 - the link keeps running; the fault reaches the sequence
+            log.exception("control step failed")
+            self._report(Fault("internal", "control step failed (see events.log)", True))
+        st = self.stats
+        if keepalive:
+            st.keepalive_steps += 1
+        elif new_state and self._sent_at is not None:
+            rx = self.vehicle.state_rx
+            prev = self._last_state_step
+            if prev is not None:
+                st.jitter.append(abs((self._sent_at - prev[0]) - (rx - prev[1])))
+                st.state_interval.append(rx - prev[1])
+            self._last_state_step = (self._sent_at, rx)
+        if self._last_tick is not None:
+            st.period.append(now - self._last_tick)
+        self._last_tick = now
+        st.tick_t.append(now)
+        if self._running:
+            self._arm_keepalive(now, keepalive)
 
     # -- running --------------------------------------------------------------------------------------------
     async def run(self, stop: asyncio.Event) -> None:
         self.stats.wall_start = time.monotonic()
+        frozen = not self.lockstep
+        if frozen:  # what exists now is never traversed by the collector again: shorter GC pauses in flight
+            gc.collect()
+            gc.freeze()
         try:
             if self.lockstep:
                 await self._run_lockstep(stop)
+            elif self.trigger == "state":
+                await self._run_state_triggered(stop)
             else:
                 await self._run_realtime(stop)
         finally:
+            self._running = False
+            if self._deferred is not None:
+                self._deferred.cancel()
+                self._deferred = None
             self.stats.wall_end = time.monotonic()
+            if frozen:
+                gc.unfreeze()
+
+    async def _run_state_triggered(self, stop: asyncio.Event) -> None:
+        """The steps on new states run in on_state_batch(); the keepalive steps on a timer re-armed by every
+        step (one TimerHandle, no task switch)."""
+        self._aio = asyncio.get_running_loop()
+        self._t_tokens = self.clock()
+        self._running = True
+        self._arm_keepalive(self.clock(), False)
+        try:
+            await stop.wait()
+        finally:
+            self._running = False
+            if self._ka_handle is not None:
+                self._ka_handle.cancel()
+                self._ka_handle = None
+
+    def _arm_keepalive(self, now: float, after_keepalive: bool) -> None:
+        if self._ka_handle is not None:
+            self._ka_handle.cancel()
+        wait = self.period if after_keepalive else self.keepalive_periods * self.period
+        self._ka_due = now + wait
+        self._ka_handle = self._aio.call_later(wait, self._keepalive_step)
+
+    def _keepalive_step(self) -> None:
+        self._ka_handle = None
+        if not self._running:
+            return
+        now = self.clock()
+        self.stats.keepalive_lateness.append(now - self._ka_due)
+        self._refill(now)
+        self._guarded_step(now, True)
 
     async def _run_lockstep(self, stop: asyncio.Event) -> None:
         last_batch_wall = time.monotonic()
@@ -324,7 +480,8 @@ class ControlLoop:
         rx = v.state_rx
         stats = self.stats
         stats.steps += 1
-        if state is not None and state is self._prev_used:
+        prev_used = self._prev_used
+        if state is not None and state is prev_used:
             stats.reused_state += 1
         if self.lockstep:
             gap = 0.0 if self._prev_state_t is None or state is None else state.t - self._prev_state_t
@@ -349,6 +506,7 @@ class ControlLoop:
                 self._report(fault)
             blind = fault.blind
         sent = False
+        self._sent_at = None
         self._ts_due = (t if self.lockstep else now) >= self._ts_next and v.found
         if self.mode == FLY:
             if not blind:  # a blind setpoint is worse than the autopilot's own failsafe
@@ -361,8 +519,8 @@ class ControlLoop:
             sent = self._send(self.last_rates, self.last_thrust_n)
         if sent:
             stats.setpoints += 1
-            if state is not None:
-                stats.latency.append(self.clock() - rx)
+            if state is not None and state is not prev_used:  # the answer to a new state (not a keepalive)
+                stats.latency.append(self._sent_at - rx)
             if self._ts_due:
                 self._ts_next = (t if self.lockstep else now) + self.timesync_period_s
         stats.compute.append(time.perf_counter() - c0)
@@ -373,11 +531,15 @@ class ControlLoop:
         self.last_thrust_n = float(thrust_n)
         try:
             if self._ts_due:
-                return bool(self.vehicle.send_setpoint(self.last_rates, self.last_thrust_n, self.thrust_model,
-                                                       timesync=True))
-            return bool(self.vehicle.send_setpoint(self.last_rates, self.last_thrust_n, self.thrust_model))
+                ok = bool(self.vehicle.send_setpoint(self.last_rates, self.last_thrust_n, self.thrust_model,
+                                                     timesync=True))
+            else:
+                ok = bool(self.vehicle.send_setpoint(self.last_rates, self.last_thrust_n, self.thrust_model))
         except ValueError:
             return False
+        if ok:
+            self._sent_at = self.clock()
+        return ok
 
     def _fly_step(self, t: float, now: float, state, rx: float) -> bool:
         self._flew = True
@@ -438,7 +600,7 @@ class ControlLoop:
             row[COL_REC] = rec[:REC_LEN]
             row[COL_U] = self.thrust_model.to_normalized(thrust)
             row[COL_AGE] = now - rx
-            row[COL_LAT] = self.clock() - rx
+            row[COL_LAT] = self._sent_at - rx if sent else math.nan
             row[COL_CLAMP] = 1.0 if clamped else 0.0
             row[COL_PLAN] = self.plan_id
             ru = row[COL_REFUSED]

@@ -67,7 +67,8 @@ def flight_plots(flog: dict, run_dir: Path, metrics: dict) -> list[str]:
     axs[0].hist(1e3 * flog["state_age"], bins=60)
     axs[0].set_xlabel("state age at the step [ms]")
     axs[0].set_ylabel("steps")
-    axs[1].hist(1e3 * flog["latency"], bins=60)
+    lat = flog["latency"]
+    axs[1].hist(1e3 * lat[np.isfinite(lat)], bins=60)  # (NaN: a step whose setpoint was not sent)
     axs[1].set_xlabel("state-to-setpoint latency [ms]")
     fig.suptitle(f"control loop: {metrics['fly']['loop']['mode']}, {metrics['fly']['loop']['rate_hz']:g} Hz")
     fig.tight_layout()

@@ -151,9 +151,9 @@ def test_first_flight_in_real_time_at_250_hz_through_the_cli(tmp_path):
     f = m["fly"]
     assert m["ok"] and f["final_mode"] == "AUTO.LAND" and f["final_armed"] is False
     lp = f["loop"]
-    assert lp["mode"] == "real time" and lp["rate_hz"] == 250
-    assert lp["achieved_rate_hz"] >= 225  # deadline-based: skipped ticks only when the machine stalls us
-    assert lp["overruns"] <= 0.05 * lp["steps"]
+    assert lp["mode"] == "real time, state-triggered" and lp["rate_hz"] == 250
+    # a step on each 250 Hz state, keepalive steps in the gaps: the nominal rate, whatever the machine's load
+    assert 225 <= lp["achieved_rate_hz"] <= 1.25 * 250
     assert lp["state_to_setpoint_latency_ms"]["p50"] < 5.0
     # (not max-after-settling: one stall of a loaded CI machine would decide it)
     assert m["rmse_last_half_m"] <= 0.03 and f["max_error_mission_m"] <= 0.25

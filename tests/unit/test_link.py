@@ -222,3 +222,36 @@ def test_attitude_target_encoding():
     with pytest.raises(ValueError, match="non-finite"):
         attitude_target([math.nan, 0, 0], 40.0, tm, time_boot_ms=0, target_system=1)
     assert attitude_target([0, 0, 0], 1e4, tm, time_boot_ms=0, target_system=1).thrust == 1.0
+
+
+def test_fast_path_hands_the_state_on_first_skips_unhandled_frames_and_still_counts_bad_input():
+    """A PX4-like datagram: telemetry, garbage, a STATUSTEXT, the ODOMETRY, a HEARTBEAT, a corrupt HEARTBEAT and a
+    truncated tail.  The ODOMETRY is decoded and handed on first, then on_first() (the control step), then the
+    handled rest in order; HIGHRES_IMU is never decoded; garbage, the bad CRC and the truncation are counted."""
+    nan = float("nan")
+    odo = mavlink2.MAVLink_odometry_message(1000, 1, 1, 1.0, 2.0, -3.0, [1, 0, 0, 0], 0, 0, 0, 0, 0, 0, [nan] * 21,
+                                            [nan] * 21, 0, 0, 0).pack(VEHICLE)
+    imu = mavlink2.MAVLink_highres_imu_message(1000, *([0.0] * 13), 0).pack(VEHICLE)
+    txt = mavlink2.MAVLink_statustext_message(6, b"hello").pack(VEHICLE)
+    beat = hb().pack(VEHICLE)
+    bad = bytearray(beat)
+    bad[-1] ^= 0xFF
+    datagram = imu + b"\x01\x02\x03" + txt + odo + beat + bytes(bad) + odo[:20]
+    order = []
+    tlog = []
+
+    class Tlog:
+        def write(self, frame, t):
+            tlog.append(bytes(frame))
+    conn = MavlinkConnection("udpin://127.0.0.1:9", lambda m, t: order.append(m.get_type()), tlog=Tlog(),
+                             wanted={331, 0, 253}, first={331}, on_first=lambda: order.append("STEP"))
+    conn._feed(datagram, stream=False)
+    assert order == ["ODOMETRY", "STEP", "STATUSTEXT", "HEARTBEAT"]
+    st = conn.stats
+    assert st.rx_skipped == 1 and st.rx_messages == 4  # HIGHRES_IMU counted as received, not decoded
+    assert st.rx_bad == 3, st.bad_reasons  # garbage, the bad CRC, the truncated tail
+    assert imu in tlog and odo in tlog  # the tlog still holds every valid frame
+    # the full decode (no `wanted`) sees the same messages, in wire order
+    full = []
+    MavlinkConnection("udpin://127.0.0.1:9", lambda m, t: full.append(m.get_type()))._feed(datagram, stream=False)
+    assert full == ["HIGHRES_IMU", "STATUSTEXT", "ODOMETRY", "HEARTBEAT"]

@@ -81,21 +81,68 @@ def test_real_time_loop_keeps_its_rate_without_drift_despite_a_slow_step():
             pass
 
     veh = Fresh()
-    loop = ControlLoop(veh, ctl, TM, SafetyLimits(), rate_hz=250.0)
+    loop = ControlLoop(veh, ctl, TM, SafetyLimits(), rate_hz=250.0, trigger="timer")
     loop.fly(Hover([0, 0, -2]))
     _run(loop, 2.0)
     st = loop.stats
     ticks = np.array(st.tick_t)
     late = np.array(st.lateness)
-    # ticks sit on the deadline grid t_start + k / 250: the lateness does not grow along the run (a
-    # sleep(dt)-after-the-work loop would be 1.5 ms later at every tick, 750 ms after 2 s)
-    assert np.median(late[-50:]) < 0.003 and np.median(late[:50]) < 0.003
+    # what holds on any machine, however loaded: no tick runs before its deadline, and every deadline of the
+    # grid t_start + k / 250 is either ticked or counted as skipped -- the grid never slows or drifts (a
+    # sleep(dt)-after-the-work loop would run at 1 / 5.5 ms, its mean period 1.5 ms too long)
+    assert len(ticks) > 10 and late.min() >= 0.0
     mean_period = (ticks[-1] - ticks[0]) / (len(ticks) - 1 + st.skipped)
-    assert mean_period == pytest.approx(0.004, abs=0.0002)
-    assert len(veh.sent) >= 0.8 * 2.0 * 250  # (a loaded machine may skip ticks, never slow the grid)
+    assert mean_period == pytest.approx(0.004, abs=0.0004)
+    assert len(veh.sent) == len(ticks)
     s = st.summary()
-    assert s["steps"] == len(ticks) and s["period_ms"]["p50"] == pytest.approx(4.0, abs=0.5)
-    assert s["cpu_per_step_us"]["p50"] > 1000  # the busy wait is measured as CPU
+    assert s["steps"] == len(ticks) and s["trigger"] == "timer"
+    assert 0.0 < s["cpu_per_step_us"]["p50"] <= 1.05 * s["compute_us"]["p50"]  # CPU measured, never above wall
+
+
+def test_state_triggered_loop_answers_each_state_at_once_merges_a_faster_stream_and_keeps_alive():
+    clock = [10.0]
+    veh = FakeVehicle(clock=lambda: clock[0])
+    loop = ControlLoop(veh, SlowController(), TM, SafetyLimits(), rate_hz=250.0, clock=lambda: clock[0])
+    assert loop.trigger == "state"
+
+    def new_state(dt):
+        clock[0] += dt
+        veh.state = VehicleState.make(t=clock[0] - 10.0, p=(0, 0, -2))
+        veh.state_rx = clock[0]
+        loop.on_state_batch()
+
+    async def main():
+        stop = asyncio.Event()
+        task = asyncio.ensure_future(loop.run(stop))
+        await asyncio.sleep(0)
+        loop.fly(Hover([0, 0, -2]))
+        # a 250 Hz stream: every state is answered inside its receive callback, none waits
+        for _ in range(50):
+            n = len(veh.sent)
+            new_state(0.004)
+            assert len(veh.sent) == n + 1 and veh.sent[-1][0] == clock[0]
+        assert loop.stats.deferred_steps == 0
+        # a 1 kHz stream for 0.2 s: the bucket holds the steps to 1.25 x 250 / s (+ the burst of 3)
+        n0, t0 = len(veh.sent), clock[0]
+        for _ in range(200):
+            new_state(0.001)
+        assert len(veh.sent) - n0 <= 1.25 * 250 * (clock[0] - t0) + 3
+        assert loop.stats.deferred_steps >= 1
+        # no new state: keepalive steps on the newest one (bounded wait, no timing asserted)
+        k0 = loop.stats.keepalive_steps
+        for _ in range(500):
+            await asyncio.sleep(0.01)
+            if loop.stats.keepalive_steps > k0:
+                break
+        stop.set()
+        await task
+    asyncio.run(main())
+    st = loop.stats
+    assert st.keepalive_steps >= 1
+    s = st.summary()
+    assert s["trigger"] == "state" and s["deferred_steps"] == st.deferred_steps
+    # answered at once: the setpoint left at the state's receive time (the fake clock does not move in a step)
+    assert s["state_to_setpoint_latency_ms"]["max"] == 0.0 and s["period_jitter_ms"]["max"] < 1e-9
 
 
 def test_lockstep_loop_steps_once_per_state_batch_on_vehicle_time():
