@@ -12,6 +12,7 @@ explicit thrust model.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,9 +30,35 @@ ATTITUDE_IGNORE = 128
 THROTTLE_IGNORE = 64
 IDENTITY_WXYZ = (1.0, 0.0, 0.0, 0.0)
 
+# ODOMETRY straight from its frame (StateAssembler.odometry_frame): the wire layout is pymavlink's own for the
+# message (fields sorted by size: time_usec, x y z, q[4] w-first, vx vy vz, rates, 2 x 21 covariances, then the
+# uint8 frame ids), the CRC is MAVLink's X.25 with the message's CRC_EXTRA (fastcrc, as pymavlink uses it)
+_ODO = mavlink2.MAVLink_odometry_message
+_ODO_PREFIX = "<Qfff4fffffff21f21f"
+try:
+    from fastcrc import crc16 as _crc16
+
+    _MCRF4XX = _crc16.mcrf4xx
+except Exception:  # noqa: BLE001 - no fastcrc: the generic decode does it
+    _MCRF4XX = None
+if _MCRF4XX is None or not _ODO.unpacker.format.startswith(_ODO_PREFIX + "BB"):
+    _ODO_FAST = False
+else:
+    _ODO_FAST = True
+    _ODO_HEAD = struct.Struct("<Q13f")  # time_usec, x, y, z, q (w, x, y, z), vx, vy, vz, roll/pitch/yaw speed
+    _ODO_FRAME_ID = struct.calcsize(_ODO_PREFIX)  # offset of frame_id; child_frame_id follows
+    _ODO_NEED = _ODO_FRAME_ID + 2
+    _ODO_CRC_EXTRA = bytes((_ODO.crc_extra,))
+#: odometry_frame's answers besides a state: not for this decoder (use the generic one), and a bad CRC
+NOT_HANDLED, BAD_CRC = "not handled", "bad crc"
+
 
 def _finite(*xs) -> bool:
-    return all(math.isfinite(float(x)) for x in xs)
+    isf = math.isfinite
+    for x in xs:
+        if not isf(x):
+            return False
+    return True
 
 
 @dataclass
@@ -86,28 +113,51 @@ class StateAssembler:
         return self._publish(st, t_rx, "ATTITUDE_QUATERNION+LOCAL_POSITION_NED")
 
     def _odometry(self, msg, t_rx: float) -> VehicleState | None:
-        vals = (msg.x, msg.y, msg.z, *msg.q, msg.vx, msg.vy, msg.vz, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
-        if not _finite(*vals):
+        vals = (msg.time_usec, msg.x, msg.y, msg.z, *msg.q, msg.vx, msg.vy, msg.vz, msg.rollspeed, msg.pitchspeed,
+                msg.yawspeed)
+        return self._odometry_values(vals, msg.frame_id, msg.child_frame_id, t_rx)
+
+    def odometry_frame(self, frame: bytes, t_rx: float):
+        """ODOMETRY from its raw MAVLink 2 frame, without the generic decode (~10x faster: struct on the
+        payload's first 60 bytes and the two frame ids); the same checks as the decoded message.  Returns the
+        new state, None (rejected, counted), BAD_CRC, or NOT_HANDLED (a signed frame, or no fastcrc: decode it
+        the generic way)."""
+        if not _ODO_FAST or frame[0] != 0xFD or frame[2] & 1:
+            return NOT_HANDLED
+        n = frame[1]
+        if len(frame) != n + 12:
+            return NOT_HANDLED
+        crc = _MCRF4XX(_ODO_CRC_EXTRA, _MCRF4XX(frame[1:10 + n]))
+        if crc != frame[10 + n] | frame[11 + n] << 8:
+            return BAD_CRC
+        payload = frame[10:10 + n]
+        if n < _ODO_NEED:
+            payload = payload + bytes(_ODO_NEED - n)  # MAVLink 2 drops the payload's trailing zeros
+        vals = _ODO_HEAD.unpack_from(payload, 0)
+        return self._odometry_values(vals, payload[_ODO_FRAME_ID], payload[_ODO_FRAME_ID + 1], t_rx)
+
+    def _odometry_values(self, vals, frame_id: int, child_frame_id: int, t_rx: float) -> VehicleState | None:
+        """vals: time_usec, x, y, z, q (w, x, y, z), vx, vy, vz, rollspeed, pitchspeed, yawspeed."""
+        if not _finite(*vals[1:]):
             self._reject("ODOMETRY: non-finite field")
             return None
-        if msg.frame_id not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_FRD):
-            self._reject(f"ODOMETRY: pose frame_id {msg.frame_id} (need LOCAL_NED)")
+        if frame_id not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_FRD):
+            self._reject(f"ODOMETRY: pose frame_id {frame_id} (need LOCAL_NED)")
             return None
         try:
-            q = from_mavlink_quat(msg.q)
+            q = from_mavlink_quat(vals[4:8])
         except ValueError:
             self._reject("ODOMETRY: not a unit quaternion")
             return None
-        v = np.array((msg.vx, msg.vy, msg.vz), dtype=float)
-        if msg.child_frame_id in (MAV_FRAME_BODY_FRD, MAV_FRAME_BODY_NED):
+        v = np.array(vals[8:11], dtype=float)
+        if child_frame_id in (MAV_FRAME_BODY_FRD, MAV_FRAME_BODY_NED):
             from offboard.math.rotations import rot_bi
 
             v = rot_bi(q) @ v  # body-frame twist -> NED
-        elif msg.child_frame_id not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_FRD):
-            self._reject(f"ODOMETRY: child_frame_id {msg.child_frame_id} (need LOCAL_NED or BODY_FRD)")
+        elif child_frame_id not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_FRD):
+            self._reject(f"ODOMETRY: child_frame_id {child_frame_id} (need LOCAL_NED or BODY_FRD)")
             return None
-        st = VehicleState(msg.time_usec * 1e-6, np.array((msg.x, msg.y, msg.z), dtype=float), v, q,
-                          np.array((msg.rollspeed, msg.pitchspeed, msg.yawspeed), dtype=float))
+        st = VehicleState(vals[0] * 1e-6, np.array(vals[1:4], dtype=float), v, q, np.array(vals[11:14], dtype=float))
         return self._publish(st, t_rx, "ODOMETRY")
 
     def _publish(self, st: VehicleState, t_rx: float, source: str) -> VehicleState:

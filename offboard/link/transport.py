@@ -56,7 +56,8 @@ class MavlinkConnection:
     """
 
     def __init__(self, url: str, on_message, *, sysid: int = 1, compid: int = MAV_COMP_ID_ONBOARD_COMPUTER,
-                 clock=time.monotonic, tlog=None, wall_clock=time.time, wanted=None, first=(), on_first=None):
+                 clock=time.monotonic, tlog=None, wall_clock=time.time, wanted=None, first=(), on_first=None,
+                 fast=None):
         self.address: LinkAddress = parse_link_url(url)
         self.on_message = on_message
         self.sysid, self.compid = sysid, compid
@@ -73,6 +74,9 @@ class MavlinkConnection:
         self.wanted = None if wanted is None else frozenset(int(i) for i in wanted)
         self.first = frozenset(int(i) for i in first)
         self.on_first = on_first
+        #: msgid -> handler(frame, t_rx) that decodes a raw frame itself: True handled, False a bad frame
+        #: (counted), None: decode it the generic way (the fast path only)
+        self.fast = dict(fast or {})
 
     @staticmethod
     def _new_parser():
@@ -214,7 +218,7 @@ class MavlinkConnection:
                 self._bad(f"truncated frame: {n - i} of {end - i} bytes")
                 break
             if mid in wanted:
-                (firsts if mid in first else rest).append((i, end))
+                (firsts if mid in first else rest).append((i, end, mid))
             else:
                 self.stats.rx_skipped += 1
                 self.stats.rx_messages += 1
@@ -231,7 +235,21 @@ class MavlinkConnection:
 
     def _decode(self, data: bytes, spans, t_rx: float, t_wall: float) -> bool:
         got = False
-        for a, b in spans:
+        fast = self.fast
+        for a, b, mid in spans:
+            fn = fast.get(mid)
+            if fn is not None:
+                frame = data[a:b]
+                ok = fn(frame, t_rx)
+                if ok is not None:
+                    if not ok:
+                        self._bad("bad CRC (fast decode)")
+                        continue
+                    got = True
+                    self.stats.rx_messages += 1
+                    if self.tlog is not None:
+                        self.tlog.write(frame, t_wall)
+                    continue
             try:
                 msgs = self._parser.parse_buffer(data[a:b]) or []
             except Exception as exc:  # noqa: BLE001

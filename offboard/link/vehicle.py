@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink2
 
 from offboard.control.thrust_model import ThrustModel
-from offboard.link.convert import StateAssembler, attitude_target
+from offboard.link.convert import BAD_CRC, NOT_HANDLED, StateAssembler, attitude_target
 from offboard.link.delay import LinkDelay
 from offboard.link.profiles import (
     MAV_AUTOPILOT_INVALID, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -132,7 +132,8 @@ class MavlinkVehicle(VehicleEvents):
         self.url = url
         self.clock = clock
         self.conn = MavlinkConnection(url, self._on_message, sysid=sysid, compid=compid, clock=clock, tlog=tlog,
-                                      wanted=HANDLED_IDS, first=STATE_IDS, on_first=self._batch_done)
+                                      wanted=HANDLED_IDS, first=STATE_IDS, on_first=self._batch_done,
+                                      fast={mavlink2.MAVLINK_MSG_ID_ODOMETRY: self._odometry_frame})
         self.profile = profile
         self.assembler = StateAssembler()
         self.target_system: int | None = None
@@ -199,17 +200,10 @@ class MavlinkVehicle(VehicleEvents):
         elif self.target_system is not None and src_sys != self.target_system:
             return  # another system on the link
         elif kind in ("ODOMETRY", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ATTITUDE"):
-            self._batch_any_state = True
-            if not self._batch_pending:
-                self._batch_pending = True
-                self._loop.call_soon(self._batch_done)
-            if kind == "ATTITUDE":
-                return
-            if self.profile is not None and msg.get_msgId() not in self.profile.state_streams:
-                return  # one source only: never a pose from one message and an attitude from another
-            if self.assembler.handle(msg, t_rx) is not None:
-                self.states += 1
-                self._batch_new_state = True
+            if self._state_batch(msg.get_msgId()):
+                if self.assembler.handle(msg, t_rx) is not None:
+                    self.states += 1
+                    self._batch_new_state = True
             return  # the loop is woken by the batch, the sequence by the clock
         elif kind == "COMMAND_ACK":
             fut = self._acks.get(int(msg.command))
@@ -237,6 +231,34 @@ class MavlinkVehicle(VehicleEvents):
         elif kind == "TIMESYNC":
             self._on_timesync(msg, t_rx)
         self._changed.set()
+
+    def _state_batch(self, msg_id: int) -> bool:
+        """A state-bearing message joins this datagram's batch; True if it is one to assemble a state from."""
+        self._batch_any_state = True
+        if not self._batch_pending:
+            self._batch_pending = True
+            self._loop.call_soon(self._batch_done)
+        if msg_id == mavlink2.MAVLINK_MSG_ID_ATTITUDE:
+            return False
+        # one source only: never a pose from one message and an attitude from another
+        return self.profile is None or msg_id in self.profile.state_streams
+
+    def _odometry_frame(self, frame: bytes, t_rx: float):
+        """The link's fast path for ODOMETRY (the raw frame; convert.StateAssembler.odometry_frame)."""
+        if self.target_system is None or frame[5] != self.target_system:
+            return None  # not (yet) our autopilot's: the generic path decides
+        if self.profile is not None and mavlink2.MAVLINK_MSG_ID_ODOMETRY not in self.profile.state_streams:
+            return None
+        st = self.assembler.odometry_frame(frame, t_rx)
+        if st is NOT_HANDLED:
+            return None
+        if st is BAD_CRC:
+            return False
+        self._state_batch(mavlink2.MAVLINK_MSG_ID_ODOMETRY)
+        if st is not None:
+            self.states += 1
+            self._batch_new_state = True
+        return True
 
     def _batch_done(self) -> None:
         if not self._batch_pending:

@@ -51,7 +51,6 @@ import numpy as np
 from offboard.control.base import REC_E, REC_LEN, REC_MHAT, REC_THRUST, Controller
 from offboard.control.thrust_model import ThrustModel
 from offboard.runtime.safety import Fault, SafetyLimits, check_envelope, check_state, clamp_command
-from offboard.math.rotations import quat_from_axis_angle, quat_mul
 from offboard.state import Reference, VehicleState
 
 log = logging.getLogger("offboard.loop")
@@ -93,10 +92,20 @@ def safe_command(cmd, m_hat_prev: float, gravity_m_s2: float, limits):
 
 def predict_state(state: VehicleState, tau: float) -> VehicleState:
     """The state `tau` [s] ahead, at constant velocity and body rates (latency compensation): p + v tau, and the
-    attitude turned by w tau about the body axis."""
-    w = state.w
-    dq = quat_from_axis_angle(w, float(np.linalg.norm(w)) * tau)
-    return VehicleState(state.t + tau, state.p + state.v * tau, state.v, quat_mul(state.q, dq), w)
+    attitude turned by w tau about the body axis, q (x) [sin(|w| tau / 2) w / |w|, cos(|w| tau / 2)] (scalar-last
+    Hamilton product, written out: this runs on every control step)."""
+    wx, wy, wz = float(state.w[0]), float(state.w[1]), float(state.w[2])
+    n = math.sqrt(wx * wx + wy * wy + wz * wz)
+    x, y, z, w = (float(c) for c in state.q)
+    if n * tau > 1e-15:
+        h = 0.5 * n * tau
+        k = math.sin(h) / n
+        bx, by, bz, bw = wx * k, wy * k, wz * k, math.cos(h)
+        q = np.array((w * bx + x * bw + y * bz - z * by, w * by - x * bz + y * bw + z * bx,
+                      w * bz + x * by - y * bx + z * bw, w * bw - x * bx - y * by - z * bz))
+    else:
+        q = state.q.copy()
+    return VehicleState(state.t + tau, state.p + state.v * tau, state.v, q, state.w)
 
 
 def _pct(xs, q) -> float | None:

@@ -128,3 +128,19 @@ def test_predict_ms_option_parsing():
     for bad in ("soon", "-5", "nan", 5000):
         with pytest.raises(ConfigError, match="--predict-ms"):
             _predict_s(bad)
+
+
+def test_predict_state_turns_the_attitude_by_the_body_rates_and_moves_at_constant_velocity():
+    from offboard.math.rotations import quat_from_axis_angle, quat_from_euler, quat_mul
+    from offboard.runtime.loop import predict_state
+
+    st = VehicleState.make(t=1.0, p=(1, 2, 3), v=(0.5, -1.0, 0.2), q=quat_from_euler(0.1, 0.2, 0.3),
+                           w=(0.3, -0.7, 1.1))
+    got = predict_state(st, 0.04)
+    w = np.asarray(st.w)
+    want_q = quat_mul(st.q, quat_from_axis_angle(w, float(np.linalg.norm(w)) * 0.04))  # body-axis turn: q (x) dq
+    np.testing.assert_allclose(got.q, want_q, atol=1e-15)
+    np.testing.assert_allclose(got.p, [1.02, 1.96, 3.008], atol=1e-15)
+    assert got.t == pytest.approx(1.04) and got.v is st.v
+    still = predict_state(VehicleState.make(q=st.q), 0.04)
+    np.testing.assert_array_equal(still.q, st.q)

@@ -255,3 +255,34 @@ def test_fast_path_hands_the_state_on_first_skips_unhandled_frames_and_still_cou
     full = []
     MavlinkConnection("udpin://127.0.0.1:9", lambda m, t: full.append(m.get_type()))._feed(datagram, stream=False)
     assert full == ["HIGHRES_IMU", "STATUSTEXT", "ODOMETRY", "HEARTBEAT"]
+
+
+def test_odometry_from_its_raw_frame_equals_the_generic_decode_and_checks_the_crc():
+    from offboard.link.convert import BAD_CRC, NOT_HANDLED
+
+    nan = float("nan")
+    q = to_mavlink_quat(quat_from_euler(0.1, -0.2, 0.3))
+    for child, v in ((1, (0.5, -0.25, 0.125)), (12, (1.0, 0.0, -0.5))):
+        msg = mavlink2.MAVLink_odometry_message(123456789, 1, child, 1.5, -2.5, -3.0, q, *v, 0.01, -0.02, 0.03,
+                                                [nan] * 21, [0.0] * 21, 0, 0, 0)
+        frame = bytes(msg.pack(VEHICLE))
+        a, b = StateAssembler(), StateAssembler()
+        ref = a.handle(mavlink2.MAVLink(None).parse_buffer(frame)[0], 7.0)
+        got = b.odometry_frame(frame, 7.0)
+        assert got.t == ref.t == pytest.approx(123.456789)
+        for k in ("p", "v", "q", "w"):
+            np.testing.assert_allclose(getattr(got, k), getattr(ref, k), rtol=0, atol=1e-12)
+        assert b.latest is got and b.latest_rx == 7.0 and b.source == "ODOMETRY"
+    bad = bytearray(frame)
+    bad[20] ^= 0x10
+    assert StateAssembler().odometry_frame(bytes(bad), 0.0) is BAD_CRC
+    assert len(frame) < 12 + mavlink2.MAVLink_odometry_message.unpacker.size  # the trailing zeros were dropped
+    zeros = bytes(mavlink2.MAVLink_odometry_message(0, 0, 0, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0, 0, 0, 0, [0.0] * 21,
+                                                    [0.0] * 21, 0, 0, 0).pack(VEHICLE))
+    sa = StateAssembler()
+    assert sa.odometry_frame(zeros, 0.0) is None and "frame_id 0" in " ".join(sa.rejected)  # padded, then read
+    badframe = bytes(mavlink2.MAVLink_odometry_message(0, 9, 1, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0, 0, 0, 0, [0.0] * 21,
+                                                       [0.0] * 21, 0, 0, 0).pack(VEHICLE))
+    sa = StateAssembler()
+    assert sa.odometry_frame(badframe, 0.0) is None and "frame_id 9" in " ".join(sa.rejected)
+    assert StateAssembler().odometry_frame(b"\xfe" + frame[1:], 0.0) is NOT_HANDLED  # not a MAVLink 2 frame
