@@ -201,7 +201,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "state predicted MS ahead; auto (default): by the link delay estimated online from TIMESYNC round "
                     "trips and the state stamps; 0: off")
     fp.add_argument("--rt-priority", type=_rt_priority, default="auto", metavar="N|auto", help="the control loop's "
-                    "priority in real time: auto (default) SCHED_FIFO 10 where permitted, else nice -10, else normal; "
+                    "priority in real time: auto (default) SCHED_FIFO 10 where permitted, else nice -10, else normal -- "
+                    "and normal on a loopback link, where the vehicle's simulator shares the CPUs; "
                     "N: SCHED_FIFO N (Linux; needs CAP_SYS_NICE); 0: leave it")
     fp.add_argument("--trigger", choices=("state", "timer"), default="state", help="real time: a control step on "
                     "each new state at most --rate per second, with keepalive steps while the state is late "

@@ -311,7 +311,7 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
         except (NotImplementedError, RuntimeError, ValueError):
             pass
     _warm_up(ctl, make_plan, sc)
-    restore_priority = _priority(opts, say)
+    restore_priority = _priority(opts, say, url)
     stop = asyncio.Event()
     wall0 = time.perf_counter()
     say(f"offboard fly: {sc.name} / {sc.controller} at {rate:g} Hz, mission {mission.name} ({mission.duration_s:g} s), "
@@ -373,11 +373,15 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
     return FlightResult(metrics, run_dir, flog, seq, loop, own_mock)
 
 
-def _priority(opts: FlyOptions, say):
+def _priority(opts: FlyOptions, say, url: str):
     """Raise the loop thread's priority in real time (nothing to gain in lockstep); returns the undo."""
-    from offboard.runtime.priority import raise_priority
+    from offboard.runtime.priority import on_this_machine, raise_priority
 
     if opts.lockstep:
+        return lambda: None
+    if opts.rt_priority == "auto" and on_this_machine(url):
+        say("normal priority: the vehicle is on this machine (loopback link), and SCHED_FIFO would take the CPU "
+            "from its simulator (--rt-priority N forces it)")
         return lambda: None
     text, restore = raise_priority(opts.rt_priority)
     say(text)

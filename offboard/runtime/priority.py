@@ -7,6 +7,12 @@ thread or process keeps its own priority.  SCHED_FIFO needs CAP_SYS_NICE (or roo
 above 0); the kernel's RT throttling (``sched_rt_runtime_us``, 95 % by default) still leaves the CPU to
 others if the loop ever spun.  A nice value below 0 needs the same right; what an unprivileged user gets
 is the normal priority, and the message says so.
+
+``auto`` leaves the priority alone when the vehicle is on this machine (a loopback link: the bundled mock or a
+SITL): measured on a loaded 2-core machine, a SCHED_FIFO loop took the CPU from the mock's real-time
+simulation, whose setpoints then took effect tens of ms late in its time, and three of three first-flight
+circles diverged (tracking fault at 3 m), against none of two at normal priority.  On a companion computer
+(serial or a remote address) the autopilot has its own CPU and ``auto`` raises the priority.
 """
 
 from __future__ import annotations
@@ -60,8 +66,22 @@ def raise_priority(rt_priority: int | str = "auto") -> tuple[str, object]:
                 "permitted (needs CAP_SYS_NICE; `setcap cap_sys_nice+ep` on the interpreter, or RLIMIT_RTPRIO)"), _noop
 
 
+def on_this_machine(url: str) -> bool:
+    """Whether a link URL reaches a vehicle on this machine (a loopback address: a simulator sharing our CPUs)."""
+    from offboard.link.urls import parse_link_url
+
+    try:
+        a = parse_link_url(url)
+    except Exception:  # noqa: BLE001
+        return False
+    if a.scheme == "serial":
+        return False
+    host = (a.host or "").lower()  # (udpin://0.0.0.0 listens for anyone: a vehicle on the network, not local)
+    return host in ("localhost", "::1") or host.startswith("127.")
+
+
 def _noop() -> None:
     pass
 
 
-__all__ = ["raise_priority", "AUTO_FIFO_PRIORITY", "AUTO_NICE"]
+__all__ = ["raise_priority", "on_this_machine", "AUTO_FIFO_PRIORITY", "AUTO_NICE"]

@@ -144,3 +144,20 @@ def test_predict_state_turns_the_attitude_by_the_body_rates_and_moves_at_constan
     assert got.t == pytest.approx(1.04) and got.v is st.v
     still = predict_state(VehicleState.make(q=st.q), 0.04)
     np.testing.assert_array_equal(still.q, st.q)
+
+
+def test_priority_is_raised_only_where_permitted_and_off_the_simulators_machine():
+    import os
+
+    from offboard.runtime.priority import on_this_machine, raise_priority
+
+    assert on_this_machine("udpout://127.0.0.1:14550") and on_this_machine("tcp://localhost:5760")
+    assert on_this_machine("udpin://127.0.0.1:14541")
+    assert not on_this_machine("udpin://0.0.0.0:14540") and not on_this_machine("udpin://192.168.1.5:14540")
+    assert not on_this_machine("serial:///dev/ttyUSB0:921600")
+    before = (os.sched_getscheduler(0), os.getpriority(os.PRIO_PROCESS, 0))
+    text, restore = raise_priority("auto")
+    assert any(w in text for w in ("SCHED_FIFO priority 10", "nice -10", "normal priority"))
+    restore()
+    assert (os.sched_getscheduler(0), os.getpriority(os.PRIO_PROCESS, 0)) == before  # always undone
+    assert raise_priority(0)[0].startswith("normal priority")

@@ -2,7 +2,7 @@
 """Benchmark of the real-time control loop against the bundled mock, with the machine's other core busy.
 
     python tools/bench/loop.py [--json] [--hover-s 10] [--rate 250] [--trigger state|timer] [--baseline]
-                               [--rt-priority auto|N|0] [--spin-ms 0] [--no-load]
+                               [--rt-priority N|0|auto] [--spin-ms 0] [--no-load]
 
 Flies ``offboard fly`` for real (the mock in its own process, real time, loopback UDP): take off, hover for
 ``--hover-s``, land; meanwhile a third process spins on a core (``--no-load``: it does not).  Reports, from
@@ -156,7 +156,8 @@ def main(argv=None) -> int:
     ap.add_argument("--trigger", choices=("state", "timer"), default="state")
     ap.add_argument("--baseline", action="store_true", help="also fly the fixed-timer loop, side by side")
     ap.add_argument("--spin-ms", type=float, default=0.0)
-    ap.add_argument("--rt-priority", default="auto", help="auto (default), a SCHED_FIFO priority, or 0")
+    ap.add_argument("--rt-priority", default="10", help="the loop's SCHED_FIFO priority (default 10; 0: normal; "
+                    "auto: offboard fly's default, normal priority on a loopback link)")
     ap.add_argument("--no-load", action="store_true", help="do not keep the other core busy")
     ap.add_argument("--no-profile", action="store_true", help="skip the hot-path profile")
     args = ap.parse_args(argv)
