@@ -21,8 +21,14 @@ is sent at our time ``now``::
 
     tau = arrival(now) - t_state                                                         (D2)
 
-The clock offset cancels in (D2): no symmetric-link assumption (unlike the NTP midpoint offset), and the
-downlink part of tau is measured per state, jitter included; only the uplink part is the window's median.
+The clock offset cancels in (D2): no symmetric-link assumption (unlike the NTP midpoint offset).  Given the
+state's receive time ``t_rx`` (our clock), (D2) is split into the link's part and the time the state has sat
+in our hands, and the link's part is the median over the newest ``state_window`` states::
+
+    tau = median_k(arrival(t_rx,k) - t_state,k) + b (now - t_rx)                         (D3)
+
+so that a simulator whose clock stalls and catches up (a SITL on a loaded machine) does not throw single
+steps far ahead, while a keepalive step on an old state still predicts by its full age.
 
 Round trips longer than ``max_rtt_s`` (a reply to a request that was queued, or a stale pending one) and those
 longer than three times the window's median round trip + 5 ms are not used.  Pure: no clock, no I/O; the
@@ -40,7 +46,8 @@ class LinkDelay:
     ``tc1_s``/``t_state`` in the vehicle's."""
 
     def __init__(self, *, window: int = 32, min_samples: int = 3, min_span_s: float = 2.0,
-                 max_rtt_s: float = 0.5, max_delay_s: float = 0.25):
+                 max_rtt_s: float = 0.5, max_delay_s: float = 0.25, state_window: int = 25,
+                 max_rate_error: float = 0.1):
         self.window = int(window)
         self.min_samples = int(min_samples)
         self.min_span_s = float(min_span_s)
@@ -54,6 +61,9 @@ class LinkDelay:
         self._t_ref = 0.0
         self._rtt = math.nan
         self.clipped = 0
+        self.max_rate_error = float(max_rate_error)
+        self._link: deque = deque(maxlen=int(state_window))
+        self._last_t_state = math.nan
 
     # -- input ---------------------------------------------------------------------------------------------
     def add_timesync(self, t_sent: float, t_rx: float, tc1_s: float) -> bool:
@@ -84,7 +94,7 @@ class LinkDelay:
             sxy = sum((x[0] - mx) * (x[2] - my) for x in s)
             if sxx > 0.0:
                 b_fit = sxy / sxx
-                if 0.2 <= b_fit <= 5.0:  # otherwise not one clock: keep 1
+                if abs(b_fit - 1.0) <= self.max_rate_error:  # otherwise a stall, not a clock rate: keep 1
                     b = b_fit
         res = sorted(x[2] - b * (x[0] - t_ref) for x in s)
         self._a, self._b, self._t_ref = res[len(res) // 2], b, t_ref
@@ -100,12 +110,20 @@ class LinkDelay:
             return math.nan
         return self._a + self._b * (now - self._t_ref)
 
-    def delay(self, now: float, t_state: float) -> float:
-        """(D2): the state-to-actuation delay [s] of a state stamped `t_state`, sent on at `now`; 0 until ready;
-        clipped to [0, max_delay_s] (counted in ``clipped`` when beyond it by more than 1 ms)."""
+    def delay(self, now: float, t_state: float, t_rx: float | None = None) -> float:
+        """(D2), or (D3) given the state's receive time `t_rx`: the state-to-actuation delay [s] of a state
+        stamped `t_state`, sent on at `now`; 0 until ready; clipped to [0, max_delay_s] (counted in
+        ``clipped`` when beyond it by more than 1 ms)."""
         if not self.ready:
             return 0.0
-        tau = self._a + self._b * (now - self._t_ref) - t_state
+        if t_rx is None:
+            tau = self._a + self._b * (now - self._t_ref) - t_state
+        else:
+            if t_state != self._last_t_state:  # a new state: one more sample of the link's part
+                self._last_t_state = t_state
+                self._link.append(self._a + self._b * (t_rx - self._t_ref) - t_state)
+            link = sorted(self._link)[len(self._link) // 2]
+            tau = link + self._b * (now - t_rx)
         if tau > self.max_delay_s or tau < -1e-3:  # (a rounding's worth below 0 is 0, not a clip)
             self.clipped += 1
         return min(max(tau, 0.0), self.max_delay_s)

@@ -556,7 +556,8 @@ class ControlLoop:
         measured = state
         tau = self.predict_s
         if self.delay is not None:
-            tau = self.delay.delay(t, state.t)  # (D2): t is the loop's time base, the TIMESYNC clock
+            # (D3): t is the loop's time base (the TIMESYNC clock); in lockstep the state arrived at its own t
+            tau = self.delay.delay(t, state.t, state.t if self.lockstep else rx)
         self.last_predict_s = tau
         self.stats.predict.append(tau)
         if tau > 0.0:

@@ -161,3 +161,20 @@ def test_priority_is_raised_only_where_permitted_and_off_the_simulators_machine(
     restore()
     assert (os.sched_getscheduler(0), os.getpriority(os.PRIO_PROCESS, 0)) == before  # always undone
     assert raise_priority(0)[0].startswith("normal priority")
+
+
+def test_a_stalling_vehicle_clock_does_not_throw_single_steps_far_ahead():
+    est = LinkDelay(state_window=25)
+    now = _link(est, offset=0.0, up=0.02, down=0.02)
+    taus = []
+    for k in range(40):  # states 20 ms old on arrival; every 10th stamped 150 ms late (the simulator stalled)
+        t_rx = now + 0.004 * k
+        t_state = t_rx - 0.02 - (0.15 if k % 10 == 5 else 0.0)
+        taus.append(est.delay(t_rx + 0.0003, t_state, t_rx))
+    assert max(taus) == pytest.approx(0.0403, abs=1e-6)  # the median of the link's part: the spikes are outvoted
+    # a keepalive step 30 ms after the newest state arrived predicts by that much more
+    assert est.delay(t_rx + 0.03, t_state, t_rx) == pytest.approx(0.07, abs=1e-6)
+    # a clock "rate" 30 % off is a stall, not a clock: the fit keeps 1
+    est2 = LinkDelay()
+    _link(est2, offset=0.0, up=0.02, down=0.02, rate=0.7)
+    assert est2.summary()["clock_rate"] == 1.0
