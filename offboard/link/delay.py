@@ -14,9 +14,10 @@ vehicle clock when the request arrived.  So ``tc1 - t_sent`` is the uplink delay
 
     arrival(t) = a + b (t - t_ref)                                                       (D1)
 
-fitted over the newest ``window`` round trips: b by least squares once they span ``min_span_s`` (vehicle and
+b fitted by least squares over the newest ``window`` round trips once they span ``min_span_s`` (vehicle and
 companion clocks run at slightly different rates; a SITL vehicle's clock can run slower than ours), else 1;
-a as the median of the residuals (robust to a late reply).  Then for a state stamped ``t_state`` whose setpoint
+a as the median of the newest ``offset_window`` residuals (robust to a late reply, and quick to follow a
+simulator's clock that stalls and so falls behind ours by a step).  Then for a state stamped ``t_state`` whose setpoint
 is sent at our time ``now``::
 
     tau = arrival(now) - t_state                                                         (D2)
@@ -25,10 +26,13 @@ The clock offset cancels in (D2): no symmetric-link assumption (unlike the NTP m
 state's receive time ``t_rx`` (our clock), (D2) is split into the link's part and the time the state has sat
 in our hands, and the link's part is the median over the newest ``state_window`` states::
 
-    tau = median_k(arrival(t_rx,k) - t_state,k) + b (now - t_rx)                         (D3)
+    tau = median_k(arrival(t_rx,k) - t_state,k) + min(b (now - t_rx), in_hand_max_s)     (D3)
 
 so that a simulator whose clock stalls and catches up (a SITL on a loaded machine) does not throw single
-steps far ahead, while a keepalive step on an old state still predicts by its full age.
+steps far ahead.  The time the state has sat in our hands counts up to ``in_hand_max_s`` (10 ms: a
+state-triggered step answers within a fraction of a millisecond, a keepalive step comes 6 ms after the last
+state): beyond that the state is late, and extrapolating it by our clock predicted a stalled simulator's
+vehicle hundreds of ms ahead of where it was (measured: first-flight circles that diverged).
 
 Round trips longer than ``max_rtt_s`` (a reply to a request that was queued, or a stale pending one) and those
 longer than three times the window's median round trip + 5 ms are not used.  Pure: no clock, no I/O; the
@@ -46,8 +50,8 @@ class LinkDelay:
     ``tc1_s``/``t_state`` in the vehicle's."""
 
     def __init__(self, *, window: int = 32, min_samples: int = 3, min_span_s: float = 2.0,
-                 max_rtt_s: float = 0.5, max_delay_s: float = 0.25, state_window: int = 25,
-                 max_rate_error: float = 0.1):
+                 max_rtt_s: float = 0.5, max_delay_s: float = 0.15, state_window: int = 9,
+                 max_rate_error: float = 0.1, in_hand_max_s: float = 0.01, offset_window: int = 5):
         self.window = int(window)
         self.min_samples = int(min_samples)
         self.min_span_s = float(min_span_s)
@@ -62,7 +66,10 @@ class LinkDelay:
         self._rtt = math.nan
         self.clipped = 0
         self.max_rate_error = float(max_rate_error)
+        self.in_hand_max_s = float(in_hand_max_s)
+        self.offset_window = int(offset_window)
         self._link: deque = deque(maxlen=int(state_window))
+        self._a_prev = math.nan
         self._last_t_state = math.nan
 
     # -- input ---------------------------------------------------------------------------------------------
@@ -96,7 +103,7 @@ class LinkDelay:
                 b_fit = sxy / sxx
                 if abs(b_fit - 1.0) <= self.max_rate_error:  # otherwise a stall, not a clock rate: keep 1
                     b = b_fit
-        res = sorted(x[2] - b * (x[0] - t_ref) for x in s)
+        res = sorted(x[2] - b * (x[0] - t_ref) for x in s[-self.offset_window:])
         self._a, self._b, self._t_ref = res[len(res) // 2], b, t_ref
 
     # -- output --------------------------------------------------------------------------------------------
@@ -123,7 +130,7 @@ class LinkDelay:
                 self._last_t_state = t_state
                 self._link.append(self._a + self._b * (t_rx - self._t_ref) - t_state)
             link = sorted(self._link)[len(self._link) // 2]
-            tau = link + self._b * (now - t_rx)
+            tau = link + min(self._b * (now - t_rx), self.in_hand_max_s)
         if tau > self.max_delay_s or tau < -1e-3:  # (a rounding's worth below 0 is 0, not a clip)
             self.clipped += 1
         return min(max(tau, 0.0), self.max_delay_s)

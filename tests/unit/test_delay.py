@@ -65,7 +65,7 @@ def test_jitter_is_averaged_and_late_replies_are_not_used():
 
 
 def test_no_estimate_means_no_prediction_and_a_wild_one_is_clipped():
-    est = LinkDelay(min_samples=3, max_delay_s=0.25)
+    est = LinkDelay(min_samples=3, max_delay_s=0.25)  # (the default is 0.15 s)
     assert not est.ready and est.delay(1.0, 0.5) == 0.0
     est.add_timesync(0.0, 0.01, 0.005)
     est.add_timesync(0.1, 0.11, 0.105)
@@ -172,8 +172,9 @@ def test_a_stalling_vehicle_clock_does_not_throw_single_steps_far_ahead():
         t_state = t_rx - 0.02 - (0.15 if k % 10 == 5 else 0.0)
         taus.append(est.delay(t_rx + 0.0003, t_state, t_rx))
     assert max(taus) == pytest.approx(0.0403, abs=1e-6)  # the median of the link's part: the spikes are outvoted
-    # a keepalive step 30 ms after the newest state arrived predicts by that much more
-    assert est.delay(t_rx + 0.03, t_state, t_rx) == pytest.approx(0.07, abs=1e-6)
+    # a keepalive step 6 ms after the newest state arrived predicts by that much more, a late state by 10 ms more
+    assert est.delay(t_rx + 0.006, t_state, t_rx) == pytest.approx(0.046, abs=1e-6)
+    assert est.delay(t_rx + 0.3, t_state, t_rx) == pytest.approx(0.05, abs=1e-6)
     # a clock "rate" 30 % off is a stall, not a clock: the fit keeps 1
     est2 = LinkDelay()
     _link(est2, offset=0.0, up=0.02, down=0.02, rate=0.7)
