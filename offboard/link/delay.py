@@ -24,9 +24,11 @@ is sent at our time ``now``::
 
 The clock offset cancels in (D2): no symmetric-link assumption (unlike the NTP midpoint offset).  Given the
 state's receive time ``t_rx`` (our clock), (D2) is split into the link's part and the time the state has sat
-in our hands, and the link's part is the median over the newest ``state_window`` states::
+in our hands, and the link's part is the lower quartile over the newest ``state_window`` states (a stall
+only ever makes a state look older; and on the first-flight circle with 20 +- 5 ms each way a horizon 25 %
+short tracked better than one 20 % long: 0.010 m RMS at 30 ms, 0.013 at 40, 0.017 at 52 for a true 44)::
 
-    tau = median_k(arrival(t_rx,k) - t_state,k) + min(b (now - t_rx), in_hand_max_s)     (D3)
+    tau = q25_k(arrival(t_rx,k) - t_state,k) + min(b (now - t_rx), in_hand_max_s)        (D3)
 
 so that a simulator whose clock stalls and catches up (a SITL on a loaded machine) does not throw single
 steps far ahead.  The time the state has sat in our hands counts up to ``in_hand_max_s`` (10 ms: a
@@ -50,7 +52,7 @@ class LinkDelay:
     ``tc1_s``/``t_state`` in the vehicle's."""
 
     def __init__(self, *, window: int = 32, min_samples: int = 3, min_span_s: float = 2.0,
-                 max_rtt_s: float = 0.5, max_delay_s: float = 0.15, state_window: int = 9,
+                 max_rtt_s: float = 0.5, max_delay_s: float = 0.1, state_window: int = 9,
                  max_rate_error: float = 0.1, in_hand_max_s: float = 0.01, offset_window: int = 5):
         self.window = int(window)
         self.min_samples = int(min_samples)
@@ -129,7 +131,7 @@ class LinkDelay:
             if t_state != self._last_t_state:  # a new state: one more sample of the link's part
                 self._last_t_state = t_state
                 self._link.append(self._a + self._b * (t_rx - self._t_ref) - t_state)
-            link = sorted(self._link)[len(self._link) // 2]
+            link = sorted(self._link)[len(self._link) // 4]
             tau = link + min(self._b * (now - t_rx), self.in_hand_max_s)
         if tau > self.max_delay_s or tau < -1e-3:  # (a rounding's worth below 0 is 0, not a clip)
             self.clipped += 1

@@ -171,7 +171,7 @@ def test_a_stalling_vehicle_clock_does_not_throw_single_steps_far_ahead():
         t_rx = now + 0.004 * k
         t_state = t_rx - 0.02 - (0.15 if k % 10 == 5 else 0.0)
         taus.append(est.delay(t_rx + 0.0003, t_state, t_rx))
-    assert max(taus) == pytest.approx(0.0403, abs=1e-6)  # the median of the link's part: the spikes are outvoted
+    assert max(taus) == pytest.approx(0.0403, abs=1e-6)  # the lower quartile of the link's part: spikes outvoted
     # a keepalive step 6 ms after the newest state arrived predicts by that much more, a late state by 10 ms more
     assert est.delay(t_rx + 0.006, t_state, t_rx) == pytest.approx(0.046, abs=1e-6)
     assert est.delay(t_rx + 0.3, t_state, t_rx) == pytest.approx(0.05, abs=1e-6)
