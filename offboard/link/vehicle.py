@@ -6,11 +6,15 @@ autopilot's HEARTBEAT (mode, armed), COMMAND_ACKs, PARAM_VALUEs, EXTENDED_SYS_ST
 whoever waits; it never blocks and never runs control code.  Sending is non-blocking too (one datagram).
 
 As an onboard computer it sends HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, compid 191) at 1 Hz, answers the
-autopilot's TIMESYNC requests and measures the link's round trip with its own (see :meth:`run_services`).
+autopilot's TIMESYNC requests and measures the link with its own (see :meth:`run_services`): each round trip
+feeds ``delay`` (:class:`~offboard.link.delay.LinkDelay`), the online estimate of the state-to-actuation delay
+that latency compensation predicts by.  The TIMESYNC stamps are taken on ``time_base`` (our clock; in lockstep
+the control loop sets it to its own time base, the vehicle time of the newest state).
 
 State batches: messages of one datagram are handed to us one by one; when a datagram has produced a new
-state, ``on_state_batch()`` is called once, after the whole datagram (``loop.call_soon``).  In lockstep the
-control loop runs exactly one step per batch.
+state, ``on_state_batch()`` is called once: on a datagram link right after the datagram's state messages,
+which the link decodes first (the rest of the datagram is decoded after the control step), on a stream link
+after the whole read (``loop.call_soon``).  In lockstep the control loop runs exactly one step per batch.
 
 The same interface (``state``, ``state_rx``, ``mode``, ``armed``, ``command``, ``set_mode``, ``send_setpoint``,
 ...) is what an alternative backend (MAVSDK) implements.
@@ -27,7 +31,8 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink2
 
 from offboard.control.thrust_model import ThrustModel
-from offboard.link.convert import StateAssembler, attitude_target, decode_param_value
+from offboard.link.convert import BAD_CRC, NOT_HANDLED, StateAssembler, attitude_target, decode_param_value
+from offboard.link.delay import LinkDelay
 from offboard.link.estimator import EstimatorHealth, FrameResetDetector
 from offboard.link.position_target import position_target
 from offboard.link.profiles import (
@@ -46,6 +51,15 @@ MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "U
 MAV_LANDED_STATE_ON_GROUND = 1
 SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
             7: "DEBUG"}
+
+
+#: the messages _on_message handles (the link decodes no other: offboard/link/transport.py), the state ones first
+STATE_IDS = (mavlink2.MAVLINK_MSG_ID_ODOMETRY, mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+             mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink2.MAVLINK_MSG_ID_ATTITUDE)
+HANDLED_IDS = STATE_IDS + (mavlink2.MAVLINK_MSG_ID_HEARTBEAT, mavlink2.MAVLINK_MSG_ID_COMMAND_ACK,
+                           mavlink2.MAVLINK_MSG_ID_PARAM_VALUE, mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+                           mavlink2.MAVLINK_MSG_ID_HOME_POSITION, mavlink2.MAVLINK_MSG_ID_STATUSTEXT,
+                           mavlink2.MAVLINK_MSG_ID_TIMESYNC)
 
 
 class LinkTimeout(Exception):
@@ -119,7 +133,9 @@ class MavlinkVehicle(VehicleEvents):
                  sysid: int = 1, compid: int = 191, on_statustext=None, on_state_batch=None, on_frame_reset=None):
         self.url = url
         self.clock = clock
-        self.conn = MavlinkConnection(url, self._on_message, sysid=sysid, compid=compid, clock=clock, tlog=tlog)
+        self.conn = MavlinkConnection(url, self._on_message, sysid=sysid, compid=compid, clock=clock, tlog=tlog,
+                                      wanted=HANDLED_IDS, first=STATE_IDS, on_first=self._batch_done,
+                                      fast={mavlink2.MAVLINK_MSG_ID_ODOMETRY: self._odometry_frame})
         self.profile = profile
         self.assembler = StateAssembler()
         self.target_system: int | None = None
@@ -137,6 +153,11 @@ class MavlinkVehicle(VehicleEvents):
         self.on_statustext = on_statustext
         self.on_state_batch = on_state_batch
         self.timesync = TimesyncStats()
+        self.delay = LinkDelay()
+        self.time_base = clock  # what TIMESYNC round trips are timed on (see the module docstring)
+        #: set by a control loop that sends the TIMESYNC requests itself, right behind a setpoint (so that they
+        #: queue on the uplink as a setpoint does); run_services then sends none
+        self.timesync_by_loop = False
         self.states = 0
         self._acks: dict[int, asyncio.Future] = {}
         self._params: dict[str, asyncio.Future] = {}
@@ -197,19 +218,16 @@ class MavlinkVehicle(VehicleEvents):
         elif self.target_system is not None and src_sys != self.target_system:
             return  # another system on the link
         elif kind in ("ODOMETRY", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ATTITUDE"):
-            self._batch_any_state = True
-            if not self._batch_pending:
-                self._batch_pending = True
-                self._loop.call_soon(self._batch_done)
-            if kind == "ATTITUDE":
-                return
-            if self.profile is not None and msg.get_msgId() not in self.profile.state_streams:
-                return  # one source only: never a pose from one message and an attitude from another
-            st = self.assembler.handle(msg, t_rx)
-            if st is not None:
-                self.states += 1
-                self._batch_new_state = True
-                self._watch_frame(msg, st, t_rx)
+            if self._state_batch(msg.get_msgId()):
+                st = self.assembler.handle(msg, t_rx)
+                if st is not None:
+                    self.states += 1
+                    self._batch_new_state = True
+                    if kind == "ODOMETRY":
+                        self._watch_frame(st, t_rx, int(msg.quality), msg.pose_covariance[0],
+                                          msg.pose_covariance[6], int(msg.reset_counter))
+                    else:
+                        self._watch_frame(st, t_rx)
             return  # the loop is woken by the batch, the sequence by the clock
         elif kind == "COMMAND_ACK":
             fut = self._acks.get(int(msg.command))
@@ -243,17 +261,50 @@ class MavlinkVehicle(VehicleEvents):
             self._on_timesync(msg, t_rx)
         self._changed.set()
 
-    def _watch_frame(self, msg, st, t_rx: float) -> None:
-        odo = msg.get_type() == "ODOMETRY"
-        if odo:
-            self.estimator.on_odometry(int(msg.quality), msg.pose_covariance, t_rx)
-        r = self.frame_resets.update(st.t, st.p, st.v, int(msg.reset_counter) if odo else None)
+    def _watch_frame(self, st, t_rx: float, quality: int | None = None, var_x: float = math.nan,
+                     var_y: float = math.nan, reset_counter: int | None = None) -> None:
+        """The estimator's health and local-frame resets, from each new state (ODOMETRY: its quality, pose
+        variances [m^2] and reset counter; other sources: None)."""
+        if quality is not None:
+            self.estimator.on_odometry(quality, (var_x, 0.0, 0.0, 0.0, 0.0, 0.0, var_y), t_rx)
+        r = self.frame_resets.update(st.t, st.p, st.v, reset_counter)
         if r is not None:
             log.info("local frame reset at t=%.3f s: %s, jump %s m", r.t, r.why, r.delta.round(3).tolist())
             if self.on_frame_reset is not None:
                 self.on_frame_reset(r)
 
+    def _state_batch(self, msg_id: int) -> bool:
+        """A state-bearing message joins this datagram's batch; True if it is one to assemble a state from."""
+        self._batch_any_state = True
+        if not self._batch_pending:
+            self._batch_pending = True
+            self._loop.call_soon(self._batch_done)
+        if msg_id == mavlink2.MAVLINK_MSG_ID_ATTITUDE:
+            return False
+        # one source only: never a pose from one message and an attitude from another
+        return self.profile is None or msg_id in self.profile.state_streams
+
+    def _odometry_frame(self, frame: bytes, t_rx: float):
+        """The link's fast path for ODOMETRY (the raw frame; convert.StateAssembler.odometry_frame)."""
+        if self.target_system is None or frame[5] != self.target_system:
+            return None  # not (yet) our autopilot's: the generic path decides
+        if self.profile is not None and mavlink2.MAVLINK_MSG_ID_ODOMETRY not in self.profile.state_streams:
+            return None
+        st = self.assembler.odometry_frame(frame, t_rx)
+        if st is NOT_HANDLED:
+            return None
+        if st is BAD_CRC:
+            return False
+        self._state_batch(mavlink2.MAVLINK_MSG_ID_ODOMETRY)
+        if st is not None:
+            self.states += 1
+            self._batch_new_state = True
+            self._watch_frame(st, t_rx, *self.assembler.odometry_extra)
+        return True
+
     def _batch_done(self) -> None:
+        if not self._batch_pending:
+            return
         self._batch_pending = False
         new, anything = self._batch_new_state, self._batch_any_state
         self._batch_new_state = self._batch_any_state = False
@@ -270,6 +321,9 @@ class MavlinkVehicle(VehicleEvents):
         sent = self._ts_pending.pop(int(msg.ts1), None)
         if sent is None:
             return
+        if self.time_base is not self.clock:
+            t_rx = self.time_base()
+        self.delay.add_timesync(sent, t_rx, msg.tc1 * 1e-9)
         rtt = t_rx - sent
         ts = self.timesync
         ts.replies += 1
@@ -309,10 +363,13 @@ class MavlinkVehicle(VehicleEvents):
     def time_boot_ms(self) -> int:
         return int((self.clock() - self._t0) * 1000)
 
-    def send_setpoint(self, rates, thrust_n: float, thrust_model: ThrustModel) -> bool:
-        """SET_ATTITUDE_TARGET body rates [rad/s] + thrust [N] (normalized by `thrust_model`)."""
+    def send_setpoint(self, rates, thrust_n: float, thrust_model: ThrustModel, *, timesync: bool = False) -> bool:
+        """SET_ATTITUDE_TARGET body rates [rad/s] + thrust [N] (normalized by `thrust_model`); with `timesync`
+        a TIMESYNC request rides in the same datagram (it then meets exactly the setpoint's uplink delay)."""
         msg = attitude_target(rates, thrust_n, thrust_model, time_boot_ms=self.time_boot_ms(),
                               target_system=self.target_system or 0, target_component=self.target_component)
+        if timesync:
+            return self.conn.send_frames((msg, self._timesync_request()))
         return self.conn.send(msg)
 
     def send_position_target(self, ref) -> bool:
@@ -325,21 +382,32 @@ class MavlinkVehicle(VehicleEvents):
         self.conn.send(mavlink2.MAVLink_heartbeat_message(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0,
                                                           MAV_STATE_ACTIVE, 3))
 
-    def send_timesync_request(self) -> None:
+    def _timesync_request(self):
+        now = self.time_base()
         ts1 = int((self.clock() - self._t0) * 1e9) or 1
-        self._ts_pending[ts1] = self.clock()
+        while ts1 in self._ts_pending:
+            ts1 += 1
+        self._ts_pending[ts1] = now
         if len(self._ts_pending) > 20:
             self._ts_pending.pop(next(iter(self._ts_pending)))
         self.timesync.requests += 1
-        self.conn.send(mavlink2.MAVLink_timesync_message(0, ts1))
+        return mavlink2.MAVLink_timesync_message(0, ts1)
 
-    async def run_services(self, stop: asyncio.Event, *, heartbeat_hz: float = 1.0, timesync_hz: float = 1.0):
-        """HEARTBEAT (and a TIMESYNC request) at 1 Hz of wall time until `stop` is set."""
-        period = 1.0 / heartbeat_hz
+    def send_timesync_request(self) -> None:
+        self.conn.send(self._timesync_request())
+
+    async def run_services(self, stop: asyncio.Event, *, heartbeat_hz: float = 1.0, timesync_hz: float = 10.0):
+        """HEARTBEAT at 1 Hz and TIMESYNC requests at 10 Hz (the rate PX4 sends its own at) of wall time, until
+        `stop` is set.  A request is 22 bytes on the wire: 10 Hz is 0.4 % of a 57600 baud radio."""
+        tick_hz = max(heartbeat_hz, timesync_hz if timesync_hz > 0 else 0.0)
+        period = 1.0 / tick_hz
+        every_hb = max(1, round(tick_hz / heartbeat_hz))
+        every_ts = max(1, round(tick_hz / timesync_hz)) if timesync_hz > 0 else 0
         n = 0
         while not stop.is_set():
-            self.send_heartbeat()
-            if timesync_hz > 0 and n % max(1, round(heartbeat_hz / timesync_hz)) == 0 and self.found:
+            if n % every_hb == 0:
+                self.send_heartbeat()
+            if every_ts and n % every_ts == 0 and self.found and not self.timesync_by_loop:
                 self.send_timesync_request()
             n += 1
             try:

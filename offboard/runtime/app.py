@@ -79,8 +79,13 @@ class FlyOptions:
     guided_nogps: bool = False
     return_home: bool = True
     spin_ms: float = 0.0
-    predict_ms: float = 0.0  # latency compensation: control the state predicted this far ahead
-    rt_priority: int = 0  # > 0: run the event loop thread SCHED_FIFO at this priority (Linux, needs the right)
+    # latency compensation: control the state predicted this far ahead [ms]; "auto": by the link's delay,
+    # estimated online from TIMESYNC round trips and the state stamps (offboard/link/delay.py); 0: off
+    predict_ms: float | str = "auto"
+    # the event loop thread's priority in real time (offboard/runtime/priority.py): "auto" SCHED_FIFO 10 where
+    # permitted, else nice -10, else normal (said in events.log); N > 0: SCHED_FIFO N; 0: leave it
+    rt_priority: int | str = "auto"
+    trigger: str = "state"  # real time: "state" (a step on each new state, runtime/loop.py) or "timer" (fixed)
     stale_ms: float = 200.0
     fence_radius_m: float = 60.0
     ceiling_m: float = 40.0
@@ -185,6 +190,7 @@ def load_fly_scenario(opts: FlyOptions):
     if opts.backend == "mavsdk" and (opts.lockstep or (opts.connect is None and opts.personality != "px4")):
         raise ConfigError("the MAVSDK backend flies PX4 in real time only (no --lockstep, no ArduPilot)")
     check_from_vehicle(opts)
+    _predict_s(opts.predict_ms)  # a bad --predict-ms fails before anything starts
     sc = load_scenario(_resolve(opts.config))
     if opts.controller in BASELINES:  # the autopilot's own position controller (autopilot_position.py)
         if opts.backend == "mavsdk":
@@ -530,7 +536,10 @@ async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -
         _failed_start(own_mock if mock is None else None, tlog, events_f, run_dir, created)
         raise
     loop = ControlLoop(vehicle, ctl, tm, limits, rate_hz=rate, lockstep=opts.lockstep, spin_s=opts.spin_ms * 1e-3,
-                       predict_s=opts.predict_ms * 1e-3)
+                       predict_s=_predict_s(opts.predict_ms), trigger=opts.trigger)
+    if loop.predict_auto and loop.delay is None:
+        say(f"latency compensation off: the {vehicle.backend} backend gives no TIMESYNC round trips (--predict-ms N "
+            "sets a fixed horizon)")
     vehicle.on_state_batch = loop.on_state_batch
     first_setpoint: list = []
     _watch_first_setpoint(vehicle, first_setpoint)
@@ -554,12 +563,7 @@ async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -
     except BaseException:
         _failed_start(own_mock if mock is None else None, tlog, events_f, run_dir, created)
         raise
-    if opts.rt_priority > 0:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(opts.rt_priority))
-            say(f"real-time scheduling: SCHED_FIFO priority {opts.rt_priority}")
-        except (AttributeError, OSError) as exc:
-            say(f"warning: cannot use SCHED_FIFO ({exc}); running at normal priority")
+    restore_priority = _priority(opts, say, url)
     stop = asyncio.Event()
     signals.flying(seq, aio)  # from here on a signal means: hand back (the sequence runs in this event loop)
     wall0 = time.perf_counter()
@@ -599,6 +603,7 @@ async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -
                 log.exception("task failed")
         prog.close()
         await vehicle.close()
+        restore_priority()
         tlog.close()
         if own_mock is not None and mock is None:
             own_mock.stop()
@@ -629,6 +634,35 @@ async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -
             say(f"plots failed: {exc}")
     events_f.close()
     return FlightResult(metrics, run_dir, flog, seq, loop, own_mock)
+
+
+def _priority(opts: FlyOptions, say, url: str):
+    """Raise the loop thread's priority in real time (nothing to gain in lockstep); returns the undo."""
+    from offboard.runtime.priority import on_this_machine, raise_priority
+
+    if opts.lockstep:
+        return lambda: None
+    if opts.rt_priority == "auto" and on_this_machine(url):
+        say("normal priority: the vehicle is on this machine (loopback link), and SCHED_FIFO would take the CPU "
+            "from its simulator (--rt-priority N forces it)")
+        return lambda: None
+    text, restore = raise_priority(opts.rt_priority)
+    say(text)
+    return restore
+
+
+def _predict_s(predict_ms) -> float | str:
+    """--predict-ms: "auto" or a number of milliseconds (0: off) -> the loop's predict_s."""
+    if isinstance(predict_ms, str):
+        if predict_ms.strip().lower() == "auto":
+            return "auto"
+        try:
+            predict_ms = float(predict_ms)
+        except ValueError:
+            raise ConfigError(f"--predict-ms must be 'auto' or a number of ms, got {predict_ms!r}") from None
+    if not (math.isfinite(predict_ms) and 0.0 <= predict_ms <= 1000.0):
+        raise ConfigError(f"--predict-ms must be 'auto' or 0..1000 ms, got {predict_ms!r}")
+    return predict_ms * 1e-3
 
 
 def _warm_up(ctl, make_plan, sc) -> None:
@@ -687,6 +721,7 @@ def flight_log(loop: ControlLoop, seq: FlightSequence) -> dict:
         "u_thrust": a[:, L.COL_U], "state_age": a[:, L.COL_AGE], "latency": a[:, L.COL_LAT],
         "ref_used": a[:, L.COL_REFUSED], "t_state": a[:, L.COL_TSTATE], "tx_seq": a[:, L.COL_TXSEQ],
         "t_clock": t_clock,
+        "predict": a[:, L.COL_PREDICT],
     }
     return out
 
@@ -753,7 +788,12 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
             "link": vehicle.url,
             "bundled_mock": mock,
             "lockstep": opts.lockstep,
-            "predict_ms": opts.predict_ms,
+            # the horizon flown [ms]: the median over the controller's steps with "auto" (the per-step value is
+            # the CSV's predict column); predict_mode "auto" or "fixed"; delay_estimate: the link delay estimator
+            "predict_ms": (float(np.median(flog["predict"])) * 1e3 if len(flog["predict"]) else 0.0)
+            if loop.predict_auto else loop.predict_s * 1e3,
+            "predict_mode": "auto" if loop.predict_auto else ("off" if loop.predict_s == 0.0 else "fixed"),
+            "delay_estimate": loop.delay.summary() if loop.delay is not None else None,
             "final_mode": seq.final_mode,
             "final_armed": seq.final_armed,
             "handed_back_to": seq.handed_back_to,

@@ -124,7 +124,8 @@ def test_real_time_loop_keeps_its_rate_without_drift_despite_a_slow_step():
             pass
 
     veh = Fresh(clock=vt.clock)
-    loop = ControlLoop(veh, CostlyController(), TM, SafetyLimits(), rate_hz=250.0, clock=vt.clock)
+    loop = ControlLoop(veh, CostlyController(), TM, SafetyLimits(), rate_hz=250.0, clock=vt.clock,
+                       trigger="timer")
     loop.fly(Hover([0, 0, -2]))
 
     async def main():
@@ -146,6 +147,52 @@ def test_real_time_loop_keeps_its_rate_without_drift_despite_a_slow_step():
     sent_t = np.array([s[0] for s in veh.sent])
     assert np.allclose(np.diff(sent_t), 0.004, atol=1e-6)  # each setpoint 1.5 ms after its tick, every 4 ms
     assert st.summary()["period_ms"]["p50"] == pytest.approx(4.0, abs=1e-3)
+
+
+def test_state_triggered_loop_answers_each_state_at_once_merges_a_faster_stream_and_keeps_alive():
+    clock = [10.0]
+    veh = FakeVehicle(clock=lambda: clock[0])
+    loop = ControlLoop(veh, SlowController(), TM, SafetyLimits(), rate_hz=250.0, clock=lambda: clock[0])
+    assert loop.trigger == "state"
+
+    def new_state(dt):
+        clock[0] += dt
+        veh.state = VehicleState.make(t=clock[0] - 10.0, p=(0, 0, -2))
+        veh.state_rx = clock[0]
+        loop.on_state_batch()
+
+    async def main():
+        stop = asyncio.Event()
+        task = asyncio.ensure_future(loop.run(stop))
+        await asyncio.sleep(0)
+        loop.fly(Hover([0, 0, -2]))
+        # a 250 Hz stream: every state is answered inside its receive callback, none waits
+        for _ in range(50):
+            n = len(veh.sent)
+            new_state(0.004)
+            assert len(veh.sent) == n + 1 and veh.sent[-1][0] == clock[0]
+        assert loop.stats.deferred_steps == 0
+        # a 1 kHz stream for 0.2 s: the bucket holds the steps to 1.25 x 250 / s (+ the burst of 3)
+        n0, t0 = len(veh.sent), clock[0]
+        for _ in range(200):
+            new_state(0.001)
+        assert len(veh.sent) - n0 <= 1.25 * 250 * (clock[0] - t0) + 3
+        assert loop.stats.deferred_steps >= 1
+        # no new state: keepalive steps on the newest one (bounded wait, no timing asserted)
+        k0 = loop.stats.keepalive_steps
+        for _ in range(500):
+            await asyncio.sleep(0.01)
+            if loop.stats.keepalive_steps > k0:
+                break
+        stop.set()
+        await task
+    asyncio.run(main())
+    st = loop.stats
+    assert st.keepalive_steps >= 1
+    s = st.summary()
+    assert s["trigger"] == "state" and s["deferred_steps"] == st.deferred_steps
+    # answered at once: the setpoint left at the state's receive time (the fake clock does not move in a step)
+    assert s["state_to_setpoint_latency_ms"]["max"] == 0.0 and s["period_jitter_ms"]["max"] < 1e-9
 
 
 def test_lockstep_loop_steps_once_per_state_batch_on_vehicle_time():
