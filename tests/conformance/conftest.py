@@ -88,7 +88,7 @@ def vehicle(target):
     target.request_streams()
     target.wait_ready()
     target.make_safe()
-    target.wait_armable()
+    target.wait_armable(15.0)  # tests that arm report the refusal's STATUSTEXT if it is still not armable
     yield target
     target.make_safe()
 

@@ -24,11 +24,9 @@ def test_default_streams(target, msg):
         pytest.skip("streams were already requested on this link")
     link = target.link
     if msg in UNASKED[target.personality]:
-        # real PX4 starts its onboard streams after its first HEARTBEAT: 30+ s later on this loaded machine.
-        # The first of these tests waits for the streaming to start; then each stream gets 10 s.
-        if target.real:
-            link.wait(UNASKED["px4"], 90.0, since=0, cond=link.from_vehicle)
-        assert link.wait(msg, 10.0 if target.real else 5.0, since=0, cond=link.from_vehicle) is not None, \
+        # real PX4 starts its state streams long after its first HEARTBEAT (30-60 s on this loaded machine;
+        # SYS_STATUS first, the estimator's later): each waits from the start, so the waits overlap the boot
+        assert link.wait(msg, 90.0 if target.real else 5.0, since=0, cond=link.from_vehicle) is not None, \
             f"{target.name}: no {msg} without asking"
     else:
         m0 = link.mark()
