@@ -214,12 +214,12 @@ def _steps():
         rotations.quat_from_axis_angle(np.array((0.0, 0.0, 1.0)), 0.1)
 
     def mock():
+        from offboard.runtime.mock import warm_up_mock
         from offboard.scenario import load_scenario
-        from sitl_mock.warmup import warm_up
 
         sc = load_scenario(ROOT / "configs/paper_realistic.yaml")  # the personalities need motors
         for personality in ("px4", "ardupilot"):
-            warm_up(sc.vehicle, personality)
+            warm_up_mock(sc.vehicle, personality)
 
     def sim():
         from dataclasses import replace

@@ -87,6 +87,14 @@ def _announce_compile(say, who: str) -> None:
         say(f"{who}: compiling its numeric kernels with numba (once; not counted against any start-up timeout)")
 
 
+def warm_up_mock(vehicle, personality: str = "px4") -> None:
+    """Run the bundled mock's kernels once (numba compiles them if it has no cache): the one door through
+    which offboard warms the mock (offboard/jit.py's `offboard compile` uses it)."""
+    from sitl_mock.warmup import warm_up
+
+    warm_up(vehicle, personality)
+
+
 def start_in_thread(vehicle, *, personality: str = "px4", lockstep: bool = True, rate_hz: float = 250.0,
                     seed: int = 0, log_path: Path | None = None, say=None, timeout_s: float = 15.0,
                     **kw) -> BundledMock:
