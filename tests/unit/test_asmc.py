@@ -227,3 +227,21 @@ def test_per_axis_attitude_gains_parse_and_act_per_axis():
     # torque: yaw row differs by -(k_om X) and the I beta_dot change; roll/pitch rows equal
     np.testing.assert_allclose(cc.torque[:2], ca.torque[:2], atol=1e-12)
     assert abs(cc.torque[2] - ca.torque[2]) > 1e-6
+
+
+def test_torque_attitude_term_is_minus_k_q_times_the_attitude_error():
+    """(A10) ... - k_Omega X - k_q q~: on the reference (S = 0, S_dot = 0) with a pure heading error, k_q enters
+    the torque through that one term only (the coupling (T/k_q) Pi^T S and its derivative vanish), so changing
+    k_q from 10 to 20 changes the torque by exactly -10 q~.  Kills the flipped-sign mutant of tools/mutants.py,
+    which the closed-loop tests cannot see with these gains (k_Omega k_beta >> k_q keeps that loop stable)."""
+    st = VehicleState.make(p=(0.0, 0.0, -2.0), q=quat_from_yaw(0.5))
+    ref = Reference.hover((0.0, 0.0, -2.0), yaw=0.0)
+    torques, q_errs = [], []
+    for k_q in (10.0, 20.0):
+        gains = ASMCGains(c=2.0, k_s=10, k_omega=15, k_q=k_q, k_beta=10, gamma=0, alpha=0, gamma_d=0, gamma_drag=0)
+        cmd = ASMC(setup(), gains).update(0.0, st, ref)
+        assert not cmd.diag.torque_sat
+        torques.append(cmd.torque)
+        q_errs.append(cmd.diag.q_err[:3])
+    assert np.allclose(q_errs[0], q_errs[1]) and abs(q_errs[0][2]) > 0.2  # the heading error, 0.5 rad
+    np.testing.assert_allclose(torques[1] - torques[0], -10.0 * q_errs[0], atol=1e-9)
