@@ -54,12 +54,14 @@ SEVERITY = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING",
 
 
 #: the messages _on_message handles (the link decodes no other: offboard/link/transport.py), the state ones first
+MAVLINK_MSG_ID_EKF_STATUS_REPORT = 193  # ardupilotmega dialect (the link parses it; common has no such id)
 STATE_IDS = (mavlink2.MAVLINK_MSG_ID_ODOMETRY, mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
              mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink2.MAVLINK_MSG_ID_ATTITUDE)
 HANDLED_IDS = STATE_IDS + (mavlink2.MAVLINK_MSG_ID_HEARTBEAT, mavlink2.MAVLINK_MSG_ID_COMMAND_ACK,
                            mavlink2.MAVLINK_MSG_ID_PARAM_VALUE, mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
                            mavlink2.MAVLINK_MSG_ID_HOME_POSITION, mavlink2.MAVLINK_MSG_ID_STATUSTEXT,
-                           mavlink2.MAVLINK_MSG_ID_TIMESYNC)
+                           mavlink2.MAVLINK_MSG_ID_TIMESYNC, mavlink2.MAVLINK_MSG_ID_ESTIMATOR_STATUS,
+                           MAVLINK_MSG_ID_EKF_STATUS_REPORT, mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN)
 
 
 class LinkTimeout(Exception):

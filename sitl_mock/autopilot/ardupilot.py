@@ -583,16 +583,18 @@ class ArduPilotAutopilot(CoreAutopilot):
 
     def _shape_rates(self, g: dict, dt: float) -> np.ndarray:
         """ArduCopter's rate-input shaping (AC_AttitudeControl input_rate_bf_roll_pitch_yaw with rate
-        feed-forward): the body-rate target moves towards the command at (command - target) / ATC_INPUT_TC,
-        limited to ATC_ACCEL_R/P/Y_MAX, then to ATC_RATE_R/P/Y_MAX (0 = no limit).  The attitude target integrates
-        the shaped rate, which is also the attitude loop's feed-forward."""
+        feed-forward): the body-rate target moves towards the command as fast as ATC_ACCEL_R/P/Y_MAX allow,
+        then is limited to ATC_RATE_R/P/Y_MAX (0 = no limit).  The attitude target integrates the shaped rate,
+        which is also the attitude loop's feed-forward.  No ATC_INPUT_TC lag on body-rate inputs: real
+        ArduCopter rolled 17.1 deg after 1 s of 0.3 rad/s (shared/reference/ardupilot-observed.md), which a
+        0.15 s first-order lag would have made 14.6 deg, and a 0.15 s lag made the PX4-tuned paper_realistic
+        gains diverge in pitch on the mock while they fly real ArduCopter to 0.027 m (issue 10)."""
         p = self.params
         cmd = np.asarray(g["w"], dtype=float)
         w_t = g.get("w_t")
         if w_t is None:
             w_t = np.zeros(3)
-        tc = max(float(p["ATC_INPUT_TC"]), dt)
-        acc = (cmd - w_t) / tc
+        acc = (cmd - w_t) / dt
         for i, name in enumerate(("ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "ATC_ACCEL_Y_MAX")):
             lim = math.radians(float(p[name]) / 100.0)
             if lim > 0.0:

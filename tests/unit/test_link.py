@@ -286,3 +286,23 @@ def test_odometry_from_its_raw_frame_equals_the_generic_decode_and_checks_the_cr
     sa = StateAssembler()
     assert sa.odometry_frame(badframe, 0.0) is None and "frame_id 9" in " ".join(sa.rejected)
     assert StateAssembler().odometry_frame(b"\xfe" + frame[1:], 0.0) is NOT_HANDLED  # not a MAVLink 2 frame
+
+
+def test_every_message_the_vehicle_handles_is_decoded_by_the_fast_receive_path():
+    """The link decodes only the ids the vehicle names (HANDLED_IDS): a message kind _on_message handles but
+    HANDLED_IDS lacks is dropped undecoded -- ESTIMATOR_STATUS / EKF_STATUS_REPORT once were, and the app then
+    said "the autopilot sends neither" and armed into a boot-phase estimate."""
+    import inspect
+    import re as _re
+
+    from pymavlink.dialects.v20 import ardupilotmega as apm
+
+    from offboard.link import vehicle as V
+
+    src = inspect.getsource(V.MavlinkVehicle._on_message)
+    kinds = set(_re.findall(r'kind == "([A-Z_0-9]+)"', src))
+    for group in _re.findall(r"kind in \(([^)]*)\)", src):
+        kinds |= set(_re.findall(r'"([A-Z_0-9]+)"', group))
+    assert {"ESTIMATOR_STATUS", "EKF_STATUS_REPORT", "HEARTBEAT", "ODOMETRY"} <= kinds
+    missing = [k for k in sorted(kinds) if getattr(apm, f"MAVLINK_MSG_ID_{k}") not in V.HANDLED_IDS]
+    assert not missing, f"handled by _on_message but never decoded: {missing}"
