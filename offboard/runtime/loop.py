@@ -33,7 +33,7 @@ from offboard.runtime.safety import Fault, SafetyLimits, check_envelope, check_s
 from offboard.math.rotations import quat_from_axis_angle, quat_mul
 from offboard.state import Reference, VehicleState
 
-IDLE, FLY, HOLD, KEEPALIVE, SILENT = "idle", "fly", "hold", "keepalive", "silent"
+IDLE, FLY, HOLD, KEEPALIVE, SILENT, LIFTOFF = "idle", "fly", "hold", "keepalive", "silent", "liftoff"
 
 # one log row per FLY step: t, t_plan, segment index, state (13), p_ref (3), yaw_ref, e_true (3), record,
 # normalized thrust, state age, latency, clamped
@@ -214,6 +214,11 @@ class ControlLoop:
         self.mode = FLY
         return self.plan_id
 
+    def liftoff(self, phase) -> None:
+        """Fly a lift-off phase (offboard/runtime/liftoff.py: level rates, thrust ramp) until the sequence calls fly()."""
+        self.lift = phase
+        self.mode = LIFTOFF
+
     def hold(self) -> None:
         """While the autopilot takes over (hand-back requested, not yet confirmed): stop the controller -- no
         adaptation on a vehicle the autopilot is about to fly -- and stream zero rates with the last thrust,
@@ -334,6 +339,10 @@ class ControlLoop:
         if self.mode == FLY:
             if not blind:  # a blind setpoint is worse than the autopilot's own failsafe
                 sent = self._fly_step(t, now, state, rx)
+        elif self.mode == LIFTOFF:
+            self._flew = True
+            if not blind:
+                sent = self._send(*self.lift.step(t, state))
         elif self.mode == IDLE:  # needs no state
             sent = self._send(np.zeros(3), 0.0)
         elif self.mode == HOLD:

@@ -43,6 +43,7 @@ import numpy as np
 from offboard.link.profiles import GUID_OPTIONS_THRUST_AS_THRUST, PX4
 from offboard.link.vehicle import LinkTimeout
 from offboard.math.rotations import quat_to_euler
+from offboard.runtime.liftoff import Liftoff
 from offboard.runtime.safety import Fault, check_plan
 from offboard.trajectory import Hover
 
@@ -90,6 +91,7 @@ class SequenceOptions:
     estimate_wait_s: float = 120.0  # PX4 SIH needs ~37 s from boot, ArduCopter ~43 s
     estimate_report_s: float = 5.0  # how often the wait says what is still missing
     no_status_s: float = 2.0  # no estimator status this long after asking: rely on the arming checks
+    liftoff: bool = True  # from the ground: level rates + thrust ramp until airborne (runtime/liftoff.py)
 
     def __post_init__(self):
         for name in ("end", "on_fault"):
@@ -372,6 +374,36 @@ class FlightSequence:
             raise SequenceError(f"the take-off did not reach {height:.1f} m within {climb.duration + 15.0:.0f} s")
         return climb.start + climb.duration
 
+    async def _liftoff(self) -> float | None:
+        """Level rates and a thrust ramp until the estimate is off the ground (offboard/runtime/liftoff.py),
+        then the plan time at which its climb reference is at the vehicle's height (None: no climb)."""
+        climb = self.plan.segment("climb")
+        if climb is None:
+            return None
+        v, loop = self.vehicle, self.loop
+        setup = loop.controller.setup
+        hover_n = setup.nominal_mass_kg * setup.gravity_m_s2
+        t_max = min(float(loop.limits.thrust_n[1]), loop.thrust_model.to_newtons(1.0))
+        phase = Liftoff(loop.now(), v.state.p, hover_n, t_max)
+        self._enter("liftoff")
+        loop.liftoff(phase)
+        while not phase.airborne:
+            self._check()
+            if phase.timed_out(loop.now()):
+                raise SequenceError(f"did not leave the ground within {phase.opt.timeout_s:.0f} s of the thrust ramp "
+                                    f"(reached {phase.last_thrust_n:.1f} N of {t_max:.1f} N)")
+            await v.changed(0.05)
+        z = float(v.state.p[2])
+        t_skip = climb.start
+        for t in np.linspace(climb.start, climb.start + climb.duration, 200):
+            if self.plan.sample(t).p[2] > z:
+                t_skip = float(t)
+            else:
+                break
+        self.say(f"off the ground at {phase.thrust_at_liftoff:.1f} N ({phase.thrust_at_liftoff / hover_n:.2f} x the "
+                 f"hover thrust guess); the plan goes on {t_skip - climb.start:.2f} s into its climb")
+        return t_skip
+
     def _on_ground(self) -> bool:
         v = self.vehicle
         og = v.on_ground
@@ -533,6 +565,9 @@ class FlightSequence:
         v, loop, plan = self.vehicle, self.loop, self.plan
         t_skip = await self._takeoff_command() if self._baseline is not None and self._baseline.takeoff_command \
             else None
+        if t_skip is None and self._baseline is None and self.opt.liftoff and not self._airborne_start:
+            t_skip = await self._liftoff()
+            self._enter("fly")
         self.plan_id = loop.fly(plan, reset=True, t0=None if t_skip is None else loop.now() - t_skip)
         self.t_plan_start = loop.t0
         self.say(f"flying the plan ({plan.duration:.1f} s)")
