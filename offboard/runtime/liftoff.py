@@ -8,8 +8,10 @@ ground.  Before the plan starts, the sequence therefore flies this phase:
 * body rates hold the attitude level: w_cmd = -k_level * (roll, pitch) [rad/s], |w_cmd| <= rate_max, yaw rate 0;
 * thrust T(t) = T_start + ramp * t, clipped to T_max, with T_start = start_fraction * m g and ramp =
   ramp_per_s * m g [N/s] (m: the controller's mass guess, g [m/s^2]);
-* airborne once the estimate is `height_m` above where the phase started (NED: z decreased) — then the
-  thrust that lifted it is an estimate of the weight (`thrust_at_liftoff`).
+* airborne once the estimate is `height_m` above where the phase started (NED: z decreased) *and* climbing at
+  `climb_m_s` or faster — then the thrust that lifted it is an estimate of the weight (`thrust_at_liftoff`).
+  Both, and not small: PX4 SIH's EKF2 drifted 0.20 m up at 0.19 m/s on the ground (SIH_MASS 1.6, thrust below
+  the weight), which a 0.15 m height test alone took for a lift-off.
 """
 
 from __future__ import annotations
@@ -24,18 +26,19 @@ from offboard.state import VehicleState
 
 @dataclass(frozen=True)
 class LiftoffOptions:
-    """start_fraction, ramp_per_s: of the hover thrust guess (-, 1/s); height_m [m]; k_level [1/s];
+    """start_fraction, ramp_per_s: of the hover thrust guess (-, 1/s); height_m [m]; climb_m_s [m/s]; k_level [1/s];
     rate_max [rad/s]; timeout_s [s] (vehicle time)."""
 
     start_fraction: float = 0.7
     ramp_per_s: float = 0.4
-    height_m: float = 0.15
+    height_m: float = 0.3
+    climb_m_s: float = 0.3
     k_level: float = 2.0
     rate_max: float = 0.5
     timeout_s: float = 10.0
 
     def __post_init__(self):
-        for name in ("ramp_per_s", "height_m", "k_level", "rate_max", "timeout_s"):
+        for name in ("ramp_per_s", "height_m", "climb_m_s", "k_level", "rate_max", "timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"liftoff {name} must be > 0, got {getattr(self, name)}")
         if not 0.0 <= self.start_fraction <= 1.0:
@@ -71,7 +74,7 @@ class Liftoff:
         o = self.opt
         roll, pitch, _ = quat_to_euler(state.q)
         rates = np.clip(-o.k_level * np.array((roll, pitch, 0.0)), -o.rate_max, o.rate_max)
-        if not self.airborne and self.z0 - float(state.p[2]) >= o.height_m:
+        if not self.airborne and self.z0 - float(state.p[2]) >= o.height_m and -float(state.v[2]) >= o.climb_m_s:
             self.airborne = True
             self.t_liftoff = t
             self.thrust_at_liftoff = self.last_thrust_n
