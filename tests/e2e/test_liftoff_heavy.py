@@ -68,9 +68,10 @@ def test_a_vehicle_1_6_times_heavier_than_its_hover_throttle_lifts_off_and_track
     assert len(ground) > 50 and max(ground) <= 0.5 + 1e-6, (len(ground), max(ground, default=None))
     off = [e for e in events if "off the ground at" in e]
     assert len(off) == 1, events
-    # it left the ground once the ramp passed the real weight (1.6 x the 1 kg guess), not at the guess
+    # it left the ground once the ramp passed the real weight (1.6 x the 1 kg guess), not at the guess; at most
+    # T_max (2 x: hover throttle 0.5)
     ratio = float(re.search(r"\(([0-9.]+) x the hover thrust guess\)", off[0]).group(1))
-    assert 1.6 <= ratio <= 1.95, off[0]
+    assert 1.6 <= ratio <= 2.0, off[0]
     assert m["mass_estimate"] == pytest.approx(1.6, abs=0.16)
     assert m["max_error_after_settle_m"] is not None and m["max_error_after_settle_m"] <= 0.15
     assert m["fly"]["final_armed"] is False and res.mock.server.vehicle.on_ground
