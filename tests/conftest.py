@@ -44,3 +44,17 @@ def real_px4():
 def real_arducopter():
     """Real ArduCopter SITL, started once for the session (GUIDED arming possible ~43 s after start)."""
     yield from _session_sitl("arducopter")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test that talks to a real autopilot runs after all the others, in its collected order: the session's
+    real PX4 / ArduCopter then never sit on ports (PX4's GCS link sends to 14550 whatever the instance) while
+    the mock's port tests run, and each boot is spent once.  Tests using real_px4 / real_arducopter are marked
+    real_sitl here, so ``-m "not real_sitl"`` deselects the whole tier."""
+    real, other = [], []
+    for item in items:
+        fixtures = getattr(item, "fixturenames", ())
+        if "real_px4" in fixtures or "real_arducopter" in fixtures:
+            item.add_marker(pytest.mark.real_sitl)
+        (real if item.get_closest_marker("real_sitl") else other).append(item)
+    items[:] = other + real
