@@ -570,9 +570,12 @@ class ControlLoop:
     def _send_target(self, ref) -> bool:
         self.last_target = ref
         try:
-            return bool(self.vehicle.send_position_target(ref))
+            ok = bool(self.vehicle.send_position_target(ref))
         except ValueError:
             return False
+        if ok:
+            self._sent_at = self.clock()  # the state-to-setpoint latency of a position target, as of a setpoint
+        return ok
 
     def _fly_step(self, t: float, now: float, state, rx: float) -> bool:
         self._flew = True
