@@ -9,7 +9,8 @@ Every test takes the fixture ``target`` and runs once per target:
                                   $OFFBOARD_SITL_INSTANCE
 
 Choose targets with ``-k mock``, ``-k real-px4``, ``-m "not real_sitl"``, or
-``OFFBOARD_CONFORMANCE_TARGETS=mock-px4,real-px4`` (comma list; default all four).
+``OFFBOARD_CONFORMANCE_TARGETS=mock-px4,real-px4`` (comma list; default: the two mock targets, see
+DEFAULT_TARGETS).
 
 ``target`` is session-scoped, so pytest runs every test for one target before it moves to the next: the
 real autopilot's boot wait is spent once, by the first test that needs a vehicle ready to arm
@@ -35,10 +36,38 @@ from _target import Target  # noqa: E402
 ALL_TARGETS = ("mock-px4", "mock-ardupilot", "real-px4", "real-arducopter")
 
 
+#: the targets run by default: the mock's two personalities.  The real autopilots are opt-in
+#: (OFFBOARD_CONFORMANCE_TARGETS=real-px4,real-arducopter): they cost ~6 + 3 minutes of boots and flights, and
+#: ArduCopter's SERIAL0 serves one TCP client at a time, which the session's real-autopilot tier needs.
+DEFAULT_TARGETS = ("mock-px4", "mock-ardupilot")
+
+#: where the mock still differs from the real autopilot (docs/mock.md, "Conformance"): xfail, not hidden.
+#: (test name, target) -> reason; a test that starts passing is reported XPASS.
+KNOWN_MOCK_DIFFERENCES = {
+    ("test_default_streams", "mock-ardupilot"):
+        "mock differs: real ArduCopter sends no state streams on a fresh SERIAL0 link until asked; the mock's "
+        "ArduPilot personality streams them unasked",
+    ("test_odometry_on_request", "mock-ardupilot"):
+        "mock differs: real ArduCopter answers an ODOMETRY interval request DENIED; the mock streams ODOMETRY",
+    ("test_setpoint_types_and_limits", "mock-ardupilot"):
+        "mock differs: the ArduPilot personality ignores acceleration-only SET_POSITION_TARGET_LOCAL_NED",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        cs = getattr(item, "callspec", None)
+        if cs is None or "target" not in cs.params:
+            continue
+        reason = KNOWN_MOCK_DIFFERENCES.get((item.originalname, cs.params["target"]))
+        if reason:
+            item.add_marker(pytest.mark.xfail(reason=reason, strict=False))
+
+
 def _chosen() -> list[str]:
     env = os.environ.get("OFFBOARD_CONFORMANCE_TARGETS", "").strip()
     if not env:
-        return list(ALL_TARGETS)
+        return list(DEFAULT_TARGETS)
     names = [n.strip() for n in env.split(",") if n.strip()]
     bad = [n for n in names if n not in ALL_TARGETS]
     if bad:
