@@ -12,10 +12,11 @@ Choose targets with ``-k mock``, ``-k real-px4``, ``-m "not real_sitl"``, or
 ``OFFBOARD_CONFORMANCE_TARGETS=mock-px4,real-px4`` (comma list; default: the two mock targets, see
 DEFAULT_TARGETS).
 
-``target`` is session-scoped, so pytest runs every test for one target before it moves to the next: the
-real autopilot's boot wait is spent once, by the first test that needs a vehicle ready to arm
-(``target.wait_ready()``), and the test modules are numbered so the ones that need no ready vehicle come
-first (they run while the real EKF is still converging).  Each test leaves the vehicle disarmed on the ground
+``target`` is module-scoped: a mock target (a real-time MockServer in a thread of the test process) must not
+outlive its module -- two of them left running starve every later test of the GIL.  The real autopilots boot once
+per session (tests/conftest.py's real_px4 / real_arducopter), so their boot wait is spent once, by the first test
+that needs a vehicle ready to arm (``target.wait_ready()``), and the test modules are numbered so the ones that
+need no ready vehicle come first (they run while the real EKF is still converging).  Each test leaves the vehicle disarmed on the ground
 (the ``vehicle`` fixture lands and disarms it whatever happened).
 """
 
@@ -90,7 +91,7 @@ def _mock_target(name: str, personality: str):
     return Target(name, "mock", personality, link, started, server=server)
 
 
-@pytest.fixture(scope="session", params=_params())
+@pytest.fixture(scope="module", params=_params())
 def target(request):
     name = request.param
     kind, ap = name.split("-", 1)
