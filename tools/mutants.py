@@ -36,7 +36,8 @@ FAST = ("tests/unit/test_asmc_adaptation.py::test_each_adaptation_step_is_dt_tim
         "tests/unit/test_asmc.py::test_rate_limit_clamps_and_freezes",
         "tests/unit/test_asmc.py::test_no_unwinding_antipodal_quaternion_gives_the_same_command",
         "tests/unit/test_asmc.py::test_per_axis_attitude_gains_parse_and_act_per_axis",
-        "tests/unit/test_asmc.py::test_nan_free_from_a_far_start_with_bounds")
+        "tests/unit/test_asmc.py::test_nan_free_from_a_far_start_with_bounds",
+        "tests/unit/test_asmc.py::test_torque_attitude_term_is_minus_k_q_times_the_attitude_error")
 # stage 2 (compiled): the tests that guard each kind of mutant; a survivor is re-run against ALL before it is one
 UNIT = ("tests/unit/test_asmc_adaptation.py::test_each_adaptation_step_is_dt_times_the_law_computed_independently",
         "tests/unit/test_asmc_adaptation.py")
