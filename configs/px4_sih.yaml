@@ -46,6 +46,7 @@ controller:
       coupling_max: 1                                    # [rad/s] bound on the coupling term
       gamma_d: 2.777                                     # m (k_s / m / (2 x 1))^2: the estimate loop damped at 1
       gamma_drag: 2.777                                  # gamma_d / (1 m/s)^2
+      velocity_tau_s: 0.1                                # below 1 / (2 pi tau) the loop's velocity follows the estimated position's derivative
 thrust_model:
   max_thrust_n: 19.61                                    # m g / MPC_THR_HOVER (hover thrust m g at 0.5)
   curve_factor: 0                                        # the autopilot linearizes its motors (see the header)

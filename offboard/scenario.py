@@ -14,7 +14,8 @@ simulation setup.  See configs/paper.yaml for a commented example.
     sim: {duration_s: 20, disturbance: none, seed: 0,
           wind: {mean_m_s: [2, 0, 0], gust_std_m_s: [1, 1, 0.3], gust_time_constant_s: 2},      # optional
           sensor_noise: {position_std_m: 0.01, velocity_std_m_s: 0.02, attitude_std_rad: 0.002,  # optional
-                         gyro_std_rad_s: 0.005, gyro_bias_rad_s: [0, 0, 0]},
+                         gyro_std_rad_s: 0.005, gyro_bias_rad_s: [0, 0, 0],
+                         velocity_bias_m_s: [0, 0, 0]},
           disturbance_scale: 1.0,                     # optional: multiplies the paper's d(t)
           payload_drop: {time_s: 10, mass_kg: 0.5}}   # optional: the true mass drops by mass_kg at time_s
 """
@@ -109,12 +110,14 @@ def _wind(sec: Section) -> dict:
 
 
 def _sensor_noise(sec: Section) -> dict:
-    sec.check_keys({"position_std_m", "velocity_std_m_s", "attitude_std_rad", "gyro_std_rad_s", "gyro_bias_rad_s"})
+    sec.check_keys({"position_std_m", "velocity_std_m_s", "attitude_std_rad", "gyro_std_rad_s", "gyro_bias_rad_s",
+                    "velocity_bias_m_s"})
     return {"position_std_m": sec.number("position_std_m", 0.0, lo=0.0),
             "velocity_std_m_s": sec.number("velocity_std_m_s", 0.0, lo=0.0),
             "attitude_std_rad": sec.number("attitude_std_rad", 0.0, lo=0.0),
             "gyro_std_rad_s": sec.number("gyro_std_rad_s", 0.0, lo=0.0),
-            "gyro_bias_rad_s": tuple(sec.vector("gyro_bias_rad_s", 3, [0.0] * 3))}
+            "gyro_bias_rad_s": tuple(sec.vector("gyro_bias_rad_s", 3, [0.0] * 3)),
+            "velocity_bias_m_s": tuple(sec.vector("velocity_bias_m_s", 3, [0.0] * 3))}
 
 
 def _payload_drop(sec: Section, mass_kg: float) -> dict:

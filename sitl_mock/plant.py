@@ -444,21 +444,24 @@ _NO_TERMS = np.zeros((0, 4))
 
 
 class SensorNoise:
-    """White measurement noise (standard deviations) and a constant gyro bias, seeded.
+    """White measurement noise (standard deviations), a constant gyro bias and a constant velocity bias, seeded.
 
     position_std_m, velocity_std_m_s: per axis NED; attitude_std_rad: per body axis, applied as a small
-    rotation Q_meas = Q (x) exp(delta/2); gyro_std_rad_s, gyro_bias_rad_s: body rates.  ``measure(state)``
+    rotation Q_meas = Q (x) exp(delta/2); gyro_std_rad_s, gyro_bias_rad_s: body rates; velocity_bias_m_s:
+    NED, added to the velocity only (a velocity estimate that disagrees with the position's derivative, as
+    PX4 EKF2's does by 0.1-0.3 m/s on PX4 SIH, docs/real_autopilots.md).  ``measure(state)``
     draws from its own generator; :class:`sitl_mock.vehicle.SimVehicle` also feeds the rate loop's gyro
     from a second stream of the same seed.
     """
 
     def __init__(self, position_std_m=0.0, velocity_std_m_s=0.0, attitude_std_rad=0.0, gyro_std_rad_s=0.0,
-                 gyro_bias_rad_s=(0.0, 0.0, 0.0), *, seed: int = 0):
+                 gyro_bias_rad_s=(0.0, 0.0, 0.0), velocity_bias_m_s=(0.0, 0.0, 0.0), *, seed: int = 0):
         self.position_std_m = np.broadcast_to(np.asarray(position_std_m, dtype=float), (3,)).copy()
         self.velocity_std_m_s = np.broadcast_to(np.asarray(velocity_std_m_s, dtype=float), (3,)).copy()
         self.attitude_std_rad = np.broadcast_to(np.asarray(attitude_std_rad, dtype=float), (3,)).copy()
         self.gyro_std_rad_s = np.broadcast_to(np.asarray(gyro_std_rad_s, dtype=float), (3,)).copy()
         self.gyro_bias_rad_s = np.asarray(gyro_bias_rad_s, dtype=float).reshape(3).copy()
+        self.velocity_bias_m_s = np.asarray(velocity_bias_m_s, dtype=float).reshape(3).copy()
         for name in ("position_std_m", "velocity_std_m_s", "attitude_std_rad", "gyro_std_rad_s"):
             if np.any(getattr(self, name) < 0):
                 raise ValueError(f"SensorNoise.{name} must be >= 0")
@@ -471,7 +474,7 @@ class SensorNoise:
     def spawn(self, seed: int) -> "SensorNoise":
         """The same noise model with streams seeded from (own seed, seed)."""
         return SensorNoise(self.position_std_m, self.velocity_std_m_s, self.attitude_std_rad, self.gyro_std_rad_s,
-                           self.gyro_bias_rad_s, seed=[*np.atleast_1d(self.seed).tolist(), int(seed)])
+                           self.gyro_bias_rad_s, self.velocity_bias_m_s, seed=[*np.atleast_1d(self.seed).tolist(), int(seed)])
 
     def gyro(self, w) -> np.ndarray:
         return np.asarray(w, dtype=float) + self.gyro_bias_rad_s + self.gyro_std_rad_s * self.rng.standard_normal(3)
@@ -480,7 +483,7 @@ class SensorNoise:
         """A noisy copy of a true state."""
         n = self.rng.standard_normal(12)
         p = state.p + self.position_std_m * n[0:3]
-        v = state.v + self.velocity_std_m_s * n[3:6]
+        v = state.v + self.velocity_bias_m_s + self.velocity_std_m_s * n[3:6]
         dth = self.attitude_std_rad * n[6:9]
         ang = float(np.linalg.norm(dth))
         q = state.q.copy()

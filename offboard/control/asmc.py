@@ -35,9 +35,10 @@ import numpy as np
 from numba import njit
 
 from offboard.config import Section
-from offboard.control.base import REC_LEN, Command, Controller, ControllerSetup
+from offboard.control.base import REC_LEN, REC_VBIAS, Command, Controller, ControllerSetup
 from offboard.control.record import write_force_estimates, write_status
 from offboard.control.saturation import clamp_body_rates, clamp_each
+from offboard.control.velocity_consistency import ConsistentVelocity
 from offboard.control.thrust_attitude import force_to_attitude, jet_clip_norm, limit_force
 from offboard.math.projection import proj, projected_step
 from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi, skew
@@ -78,6 +79,9 @@ class ASMCGains:
     gamma_d [N s/m per s = kg/s^2]: adaptation gain of the world-frame force estimate d_hat (A14);
     gamma_drag [kg/m^2]: adaptation gain of the linear-drag estimate D_hat (A15); 0 keeps the estimate at its
     nominal value (docs/theory.md, "Force disturbance and drag").
+    velocity_tau_s [s]: time constant of the velocity-consistency correction (A17,
+    offboard/control/velocity_consistency.py): below 1/(2 pi tau) the position loop's velocity follows the
+    derivative of the estimated position; 0 = off (the estimator's velocity as it is).
     """
 
     c: float = 0.2
@@ -92,13 +96,14 @@ class ASMCGains:
     adapt: bool = True
     gamma_d: float = 5.0
     gamma_drag: float = 1.0
+    velocity_tau_s: float = 0.0
 
     @staticmethod
     def from_section(sec: Section | None, adapt_default: bool = True) -> "ASMCGains":
         if sec is None:
             return ASMCGains(adapt=adapt_default)
         sec.check_keys({"c", "k_s", "k_omega", "k_q", "k_beta", "gamma", "alpha", "s_max", "coupling_max",
-                        "adapt", "gamma_d", "gamma_drag"})
+                        "adapt", "gamma_d", "gamma_drag", "velocity_tau_s"})
         d = ASMCGains()
 
         def opt_inf(key):
@@ -129,6 +134,7 @@ class ASMCGains:
             adapt=sec.boolean("adapt", adapt_default),
             gamma_d=sec.number("gamma_d", d.gamma_d, lo=0.0),
             gamma_drag=sec.number("gamma_drag", d.gamma_drag, lo=0.0),
+            velocity_tau_s=sec.number("velocity_tau_s", d.velocity_tau_s, lo=0.0, hi=60.0),
         )
 
 
@@ -343,6 +349,7 @@ class ASMC(Controller):
         self._dt = setup.dt
         self._est = np.empty(E_LEN)
         self._out = np.zeros(O_LEN)
+        self._vel = ConsistentVelocity(gn.velocity_tau_s)
         self.reset(None)
 
     # estimates, inspectable
@@ -377,10 +384,19 @@ class ASMC(Controller):
         self._est[E_I:E_I + 3] = self.setup.nominal_inertia_kg_m2
         self._est[E_D:E_D + 3] = self.setup.nominal_force_n
         self._est[E_DRAG:E_DRAG + 3] = self.setup.nominal_drag_n_s_m
+        self._vel.reset()
+
+    @property
+    def velocity_bias(self) -> np.ndarray:
+        """The velocity correction b_hat [m/s, NED] the position loop adds to the state's velocity (A17)."""
+        return self._vel.bias.copy()
 
     def update(self, t: float, state: VehicleState, ref: Reference) -> Command:
-        out = _asmc_kernel(state.p, state.v, state.q, state.w, ref.d, ref.yaw, ref.yaw_rate, ref.yaw_acc,
+        v = self._vel(state.t, state.p, state.v) if self._vel.on else state.v
+        out = _asmc_kernel(state.p, v, state.q, state.w, ref.d, ref.yaw, ref.yaw_rate, ref.yaw_acc,
                            self._est, self._par, self._lim)
+        if self._vel.on:
+            out[REC_VBIAS] = self._vel.bias
         self._out = out
         return Command(t, out, self._torque_mode)
 

@@ -25,13 +25,14 @@ REC_E, REC_S, REC_X, REC_QERR, REC_F = slice(11, 14), slice(14, 17), slice(17, 2
 REC_MHAT, REC_IHAT = 27, slice(28, 31)
 REC_THRUST_SAT, REC_TILT_SAT, REC_RATE_SAT, REC_TORQUE_SAT, REC_ADAPTING, REC_LYAPUNOV = 31, 32, 33, 34, 35, 36
 REC_DHAT, REC_DRAG = slice(37, 40), slice(40, 43)
-REC_LEN = 43
+REC_VBIAS = slice(43, 46)  # the velocity correction the position loop used [m/s, NED] (A17; zero when off)
+REC_LEN = 46
 
 # The record's named columns, as every log (offboard sim, offboard fly's controller.csv, replay, report) stores
 # them: name -> index or slice of the record.  Units: offboard/runtime/csvlog.py UNITS.
 REC_FIELDS = {
     "S": REC_S, "X": REC_X, "q_err": REC_QERR, "q_d": REC_QD, "F": REC_F, "m_hat": REC_MHAT, "I_hat": REC_IHAT,
-    "d_hat": REC_DHAT, "drag_hat": REC_DRAG, "thrust_n": REC_THRUST, "rates_cmd": REC_RATES,
+    "d_hat": REC_DHAT, "drag_hat": REC_DRAG, "v_bias": REC_VBIAS, "thrust_n": REC_THRUST, "rates_cmd": REC_RATES,
     "flags": slice(REC_THRUST_SAT, REC_TORQUE_SAT + 1),
 }
 

@@ -38,6 +38,9 @@ The rules, in order (SI units; "norm" is the autopilot's normalized command):
    m S' = -k_s S + (d - d_hat) is second order, w_d = sqrt(gamma_d / m); damped at ZETA_D:
    gamma_d = m (k_s / m / (2 ZETA_D))^2 [kg/s^2]; the drag estimate learns as fast at V_DRAG:
    gamma_drag = gamma_d / V_DRAG^2 [kg/m^2]; bounds |d_hat| <= FORCE_SHARE m g, D_hat in [0, 2 m / 1 s].
+8. Velocity consistency (docs/theory.md A17): a navigation filter's velocity and the derivative of its
+   position differ (PX4 EKF2 on SIH: 0.1-0.3 m/s), which S = 0 turns into a position error |b| / c; the loop
+   follows the position's derivative below 1 / (2 pi VELOCITY_TAU_S): velocity_tau_s = VELOCITY_TAU_S [s].
 """
 
 from __future__ import annotations
@@ -67,6 +70,7 @@ R_CMD_ARDUPILOT = 3.0  # [rad/s] rate limit of our command on ArduPilot (the sle
 ZETA_D = 1.0  # damping of the disturbance-estimate loop
 V_DRAG = 1.0  # [m/s] speed at which the drag estimate learns as fast as the force estimate
 FORCE_SHARE = 0.3  # |d_hat| bound as a share of the weight (~17 deg of tilt)
+VELOCITY_TAU_S = 0.1  # [s] velocity-consistency time constant (PX4 SIH first flight: 0.062 m RMS, 0.374 m off)
 
 
 @dataclass
@@ -238,9 +242,13 @@ def design(autopilot: str, params: dict, *, mass_kg: float | None = None, name: 
                         f"gamma_d / ({V_DRAG:g} m/s)^2")
     fb = d.note("controller.bounds.force_disturbance_n", _r(FORCE_SHARE * m * G), f"{FORCE_SHARE} m g per axis")
     db = d.note("controller.bounds.drag_n_s_m", [0.0, _r(2.0 * m)], "[0, 2 m / 1 s]")
+    # 8. velocity consistency
+    tau_v = d.note("controller.gains.asmc.velocity_tau_s", VELOCITY_TAU_S,
+                   "below 1 / (2 pi tau) the loop's velocity follows the estimated position's derivative")
 
     gains = {"c": c, "k_s": k_s, "k_omega": k_q, "k_q": k_q, "k_beta": k_beta, "gamma": gamma, "alpha": 0.0,
-             "s_max": S_MAX, "coupling_max": COUPLING_MAX, "gamma_d": gamma_d, "gamma_drag": gamma_drag}
+             "s_max": S_MAX, "coupling_max": COUPLING_MAX, "gamma_d": gamma_d, "gamma_drag": gamma_drag,
+             "velocity_tau_s": tau_v}
     vehicle = _mock_vehicle(autopilot, p, m, inertia, arm, t_m, alpha, name)
     d.scenario = {
         "name": name or f"{autopilot}_from_vehicle",
