@@ -150,6 +150,9 @@ class MavlinkVehicle(VehicleEvents):
         #: estimator health (ESTIMATOR_STATUS / EKF_STATUS_REPORT / ODOMETRY quality) and local-frame resets;
         #: on_frame_reset(FrameReset) is called in the receive path, before the loop sees the jumped state
         self.estimator = EstimatorHealth()
+        #: the time base of the estimator's hold time: None = the receive time (our clock, real time); lockstep
+        #: sets the vehicle's time, which runs many times faster than ours there
+        self.status_clock = None
         self.frame_resets = FrameResetDetector()
         self.on_frame_reset = on_frame_reset
         self.on_statustext = on_statustext
@@ -250,7 +253,7 @@ class MavlinkVehicle(VehicleEvents):
             if all(map(math.isfinite, (msg.x, msg.y, msg.z))):
                 self.home = (float(msg.x), float(msg.y), float(msg.z))
         elif kind in ("ESTIMATOR_STATUS", "EKF_STATUS_REPORT"):
-            self.estimator.on_status(kind, int(msg.flags), t_rx)
+            self.estimator.on_status(kind, int(msg.flags), self._status_time(t_rx))
         elif kind == "GPS_GLOBAL_ORIGIN":
             self.estimator.on_origin(msg.latitude, msg.longitude, msg.altitude)
         elif kind == "STATUSTEXT":
@@ -263,12 +266,19 @@ class MavlinkVehicle(VehicleEvents):
             self._on_timesync(msg, t_rx)
         self._changed.set()
 
+    def _status_time(self, t_rx: float) -> float:
+        return t_rx if self.status_clock is None else self.status_clock()
+
+    def estimate_verdict(self):
+        """The estimator's verdict now, on the estimator's time base (offboard/link/estimator.py)."""
+        return self.estimator.verdict(self.clock() if self.status_clock is None else self.status_clock())
+
     def _watch_frame(self, st, t_rx: float, quality: int | None = None, var_x: float = math.nan,
                      var_y: float = math.nan, reset_counter: int | None = None) -> None:
         """The estimator's health and local-frame resets, from each new state (ODOMETRY: its quality, pose
         variances [m^2] and reset counter; other sources: None)."""
         if quality is not None:
-            self.estimator.on_odometry(quality, (var_x, 0.0, 0.0, 0.0, 0.0, 0.0, var_y), t_rx)
+            self.estimator.on_odometry(quality, (var_x, 0.0, 0.0, 0.0, 0.0, 0.0, var_y), self._status_time(t_rx))
         r = self.frame_resets.update(st.t, st.p, st.v, reset_counter)
         if r is not None:
             log.info("local frame reset at t=%.3f s: %s, jump %s m", r.t, r.why, r.delta.round(3).tolist())

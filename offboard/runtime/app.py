@@ -541,6 +541,8 @@ async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -
         say(f"latency compensation off: the {vehicle.backend} backend gives no TIMESYNC round trips (--predict-ms N "
             "sets a fixed horizon)")
     vehicle.on_state_batch = loop.on_state_batch
+    if opts.lockstep and hasattr(vehicle, "status_clock"):
+        vehicle.status_clock = loop.now  # the estimate's hold time in vehicle seconds, not host seconds
     first_setpoint: list = []
     _watch_first_setpoint(vehicle, first_setpoint)
 

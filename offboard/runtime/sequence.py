@@ -304,6 +304,8 @@ class FlightSequence:
             from offboard.link.estimator import Verdict
 
             return Verdict(None, f"the {v.backend} backend does not report estimator status")
+        if hasattr(v, "estimate_verdict"):
+            return v.estimate_verdict()
         return est.verdict(getattr(v, "clock", time.monotonic)())
 
     async def _wait_estimate(self) -> None:

@@ -247,3 +247,19 @@ def test_a_reset_while_the_plan_is_built_is_applied_to_the_new_plan():
     asyncio.run(seq._anchor())
     np.testing.assert_allclose(seq.plan.sample(0.0).p, [0.0, 2.0, 0.0], atol=1e-9)
     np.testing.assert_allclose(seq.home, [0.0, 2.0, 0.0])
+
+
+def test_in_lockstep_the_estimate_hold_is_counted_in_vehicle_time_not_host_time():
+    """A lockstep mock runs many times faster than the host clock: a 2 s hold counted on the host clock let the
+    vehicle sit 30 s on the ground on a fast machine and 5 s on a slow one (flights then differed by machine)."""
+    veh = MavlinkVehicle("udpin://127.0.0.1:9", profile=PX4)  # never opened
+    veh._changed = asyncio.Event()
+    veh._on_message(_heartbeat(), 0.0)
+    t_vehicle = [0.0]
+    veh.status_clock = lambda: t_vehicle[0]
+    for k in range(31):  # 3 vehicle seconds of ESTIMATOR_STATUS at 10 Hz, all received within one host instant
+        t_vehicle[0] = 0.1 * k
+        veh._on_message(_with_src(mavlink2.MAVLink_estimator_status_message(
+            int(t_vehicle[0] * 1e6), 0x37F, 0, 0, 0, 0, 0, 0, 0, 0)), 1000.0)
+        ready = veh.estimate_verdict().ready
+        assert ready is (t_vehicle[0] >= 2.0 - 1e-9), (t_vehicle[0], veh.estimate_verdict().why)
