@@ -130,7 +130,11 @@ class ArduPilotAutopilot(CoreAutopilot):
         return (p["ATC_ANG_RLL_P"], p["ATC_ANG_PIT_P"], p["ATC_ANG_YAW_P"])
 
     def _rate_max(self):
-        return (math.radians(220.0), math.radians(220.0), math.radians(200.0))
+        """The attitude controller's body-rate limits [rad/s]: ATC_RATE_R/P/Y_MAX [deg/s], 0 = none (the
+        ArduCopter default; AC_AttitudeControl constrains its rate target only when they are set)."""
+        p = self.params
+        return tuple(math.radians(float(p[n])) if float(p[n]) > 0.0 else math.inf
+                     for n in ("ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX"))
 
     def _nav_config(self) -> NavConfig:
         p = self.params
@@ -303,16 +307,26 @@ class ArduPilotAutopilot(CoreAutopilot):
         mask = int(msg.type_mask)
         pos_ign = (mask & 7) == 7
         vel_ign = (mask & 56) == 56
-        if pos_ign and vel_ign:
-            return Outcome(rejected="SET_POSITION_TARGET_LOCAL_NED: no position or velocity")
+        acc_ign = (mask & 448) == 448
+        if pos_ign and vel_ign and acc_ign:
+            return Outcome(rejected="SET_POSITION_TARGET_LOCAL_NED: no position, velocity or acceleration")
         pos = [float(msg.x), float(msg.y), float(msg.z)]
         vel = [float(msg.vx), float(msg.vy), float(msg.vz)]
+        acc = [float(msg.afx), float(msg.afy), float(msg.afz)]
         yaw = None if mask & 1024 else float(msg.yaw)
         used = ([] if pos_ign else pos) + ([] if vel_ign else vel) + ([] if yaw is None else [yaw])
+        if pos_ign and vel_ign:
+            used += acc
         if not finite(*used):
             return Outcome(rejected="SET_POSITION_TARGET_LOCAL_NED: non-finite field")
         s = self._estimate(now)
-        if not pos_ign:
+        if pos_ign and vel_ign:
+            # acceleration only (ModeGuided::set_accel): the acceleration is integrated into the velocity
+            # target, which the position controller follows; GUID_TIMEOUT without a new one stops the vehicle
+            g = self._g if self._g.get("sub") == "accel" else {"sub": "accel", "v": np.array(s.v, dtype=float)}
+            g.update(a=np.array(acc), yaw=yaw, last=now)
+            self._g = g
+        elif not pos_ign:
             self._g = {"sub": "pos", "last": now}
             self.nav.goto(pos, yaw=yaw)
         else:
@@ -494,7 +508,7 @@ class ArduPilotAutopilot(CoreAutopilot):
         if m in (LOITER,):
             nav.hold(s)
         elif m == GUIDED:
-            if self._g.get("sub") not in ("angle", "takeoff", "vel"):  # keep what arrived before this step
+            if self._g.get("sub") not in ("angle", "takeoff", "vel", "accel"):  # keep what arrived before this step
                 target = self._g.get("reposition")
                 self._g = {"sub": "pos"}
                 nav.hold(s)
@@ -538,6 +552,13 @@ class ArduPilotAutopilot(CoreAutopilot):
         if m == GUIDED and g.get("sub") == "vel" and now - g.get("last", now) > self._guid_timeout():
             nav.set_velocity(s, np.zeros(3))
             g["last"] = float("inf")
+        if m == GUIDED and g.get("sub") == "accel":
+            if now - g["last"] > self._guid_timeout():
+                self._g = g = {"sub": "vel", "last": float("inf")}
+                nav.set_velocity(s, np.zeros(3))
+            else:
+                g["v"] = g["v"] + g["a"] * dt
+                nav.set_velocity(s, g["v"], g["yaw"])
         if self.landed and not (m == GUIDED and g.get("sub") == "takeoff"):
             self._idle()
             nav.reset(s)

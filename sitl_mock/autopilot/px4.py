@@ -141,6 +141,10 @@ class PX4Autopilot(CoreAutopilot):
         apply_rate_loop(vehicle, self.params)
         # mode machine
         self.user_mode = "AUTO_LOITER"  # PX4 SITL without RC boots in Hold
+        # PX4 v1.15 Commander (UserModeIntention): the last user-selected mode that does not prevent arming;
+        # disarming returns to it, so a vehicle landed by AUTO.LAND shows the mode it was handed back from
+        # (measured on the real SIH: OFFBOARD again after the app's hand-back) and can arm at once
+        self._mode_after_disarm = "AUTO_LOITER"
         self.failsafe: dict | None = None  # {"cause", "action", "mode"} while a failsafe action is active
         self.terminated = False
         self._active: str | None = None
@@ -525,6 +529,8 @@ class PX4Autopilot(CoreAutopilot):
     def _disarm(self, now: float) -> None:
         self._set_armed(now, False)
         self.failsafe = None
+        if not self.terminated:
+            self.user_mode = self._mode_after_disarm
         self._reenter = True
 
     # mode changes (protocol.md section 5, DO_SET_MODE)
@@ -583,6 +589,8 @@ class PX4Autopilot(CoreAutopilot):
         if mode == "AUTO_TAKEOFF" and self.user_mode != "AUTO_TAKEOFF":
             self._takeoff_alt = float(self.params["MIS_TAKEOFF_ALT"])
         self.user_mode = mode
+        if mode not in NO_ARM_MODES:
+            self._mode_after_disarm = mode
         if not self.terminated:
             self.failsafe = None
         if self.nav_state != before:
@@ -750,6 +758,7 @@ class PX4Autopilot(CoreAutopilot):
             self._fly_nav(now, s, self.nav)
             if self.nav.goal_reached(s, 0.3):
                 self.user_mode = "AUTO_LOITER"  # PX4: take-off complete, continue in Hold
+                self._mode_after_disarm = "AUTO_LOITER"  # the navigator's switch is a user-intention change
                 self._reenter = True
         elif mode == "AUTO_LAND":
             self._fly_nav(now, s, self.nav)

@@ -50,8 +50,6 @@ KNOWN_MOCK_DIFFERENCES = {
         "ArduPilot personality streams them unasked",
     ("test_odometry_on_request", "mock-ardupilot"):
         "mock differs: real ArduCopter answers an ODOMETRY interval request DENIED; the mock streams ODOMETRY",
-    ("test_setpoint_types_and_limits", "mock-ardupilot"):
-        "mock differs: the ArduPilot personality ignores acceleration-only SET_POSITION_TARGET_LOCAL_NED",
 }
 
 
@@ -117,7 +115,7 @@ def vehicle(target):
     """The target, ready to arm, left disarmed on the ground after the test whatever happened."""
     target.request_streams()
     target.wait_ready()
-    target.make_safe()
+    target.make_safe_unless_untouched()
     target.wait_armable(15.0)  # tests that arm report the refusal's STATUSTEXT if it is still not armable
     yield target
     target.make_safe()

@@ -49,6 +49,8 @@ def test_takeoff_and_land_commands(vehicle):
     else:
         assert t.custom_mode() == 4, "stays GUIDED"
     assert t.land_and_disarm(40.0), "did not land and disarm within 40 s"
+    if t.px4:  # PX4 returns to the last mode that allows arming once disarmed (Commander UserModeIntention)
+        assert t.wait_mode(t.mode_value("hold"), 3.0), f"after the landing: {hex(t.custom_mode())}"
     assert t.height() < 0.3
 
 

@@ -55,7 +55,9 @@ def test_auto_land_lands_detects_landing_and_disarms():
     assert "Disarmed by landing" in sim.statustexts()
     assert sim.ap.telemetry(245, sim.t).landed_state == mav.MAV_LANDED_STATE_ON_GROUND
     assert not sim.vehicle.crashed
-    assert sim.heartbeat().custom_mode == LAND
+    # disarmed, PX4 returns to the last user-selected mode that allows arming (Commander UserModeIntention;
+    # the real SIH: tests/conformance/test_20_flight.py): here the Hold it was started in
+    assert sim.heartbeat().custom_mode == HOLD
 
 
 def test_rtl_returns_home_and_lands():
