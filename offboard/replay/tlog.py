@@ -123,14 +123,26 @@ def read_tlog(path) -> FlightRecord:
             f"ask the autopilot for LOCAL_POSITION_NED, e.g. with MAV_CMD_SET_MESSAGE_INTERVAL)")
     asm = StateAssembler()
     state_ts: list[float] = []  # the log's timestamp of each state, to place the commands
+    # With an attitude + position pair, a step is taken on each attitude message, the newest position riding
+    # along: the two streams are stamped apart (PX4: vehicle_attitude vs vehicle_local_position samples), and
+    # a step per message of either would double the rate with an uneven period.
+    step_on = use - {"LOCAL_POSITION_NED"} or use
+    merged = 0
     for m, ts in from_vehicle:
         kind = m.get_type()
         if kind not in use:
             continue
         st = asm.handle(_AttitudeAsQuaternion(m) if kind == "ATTITUDE" else m, ts)
-        if st is not None:
-            rec.states.append(st)
-            state_ts.append(ts)
+        if st is None:
+            continue
+        if kind not in step_on:
+            merged += 1
+            continue
+        rec.states.append(st)
+        state_ts.append(ts)
+    if merged:
+        rec.notes.append(f"one step per {'/'.join(sorted(step_on))} message, each with the newest "
+                         f"LOCAL_POSITION_NED ({merged} position messages merged into the next attitude)")
     rec.rejected = dict(asm.rejected)
     rec.state_source = f"{asm.source or '+'.join(sorted(use))} from {rec.vehicle}"
     if not rec.states:

@@ -143,9 +143,9 @@ def test_a_tlog_written_by_another_tool_replays_and_names_its_streams(flight, ca
     assert any("no reference in the log" in n for n in s["notes"])
     assert s["rate_hz"] == pytest.approx(50.0, rel=0.1)
     assert s["streams_in_log"]["HEARTBEAT"] > 5
-    # one step per sampled instant (attitude and position of one instant assemble two states: one step)
+    # one step per attitude message, the newest position riding along (the two streams are not stamped alike)
     assert s["steps"] == pytest.approx(50.0 * s["duration_s"], rel=0.03)
-    assert any("share their instant" in n for n in s["notes"])
+    assert any("position messages merged into the next attitude" in n for n in s["notes"])
     assert np.isfinite(s["mass_estimate"])
     # the logged path is the reference: a controller that tracks it commands close to hover thrust
     assert 2.0 < s["mass_estimate"] < 5.0
