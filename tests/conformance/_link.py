@@ -71,6 +71,7 @@ class Link:
         self._count = 0  # messages ever received (an index that survives the deque's trimming)
         self._cv = threading.Condition()
         self._send_lock = threading.Lock()
+        self.sent = 0  # messages sent other than our own GCS HEARTBEAT (commands, setpoints, parameters)
         self._stop = threading.Event()
         self._stream = None  # (factory, period)
         self._stream_lock = threading.Lock()
@@ -141,6 +142,8 @@ class Link:
     def send(self, msg):
         with self._send_lock:
             self.conn.mav.send(msg)
+            if msg.get_msgId() != mav.MAVLINK_MSG_ID_HEARTBEAT:
+                self.sent += 1
 
     # ---- reception -------------------------------------------------------------------------------------
     def mark(self) -> int:

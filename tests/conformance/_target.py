@@ -179,6 +179,13 @@ class Target:
                     self.wait_armed(False, 5.0)
         except AssertionError:
             pass
+        self.notes["safe_at_sent"] = self.link.sent
+
+    def make_safe_unless_untouched(self) -> None:
+        """make_safe(), unless it was the last thing done to the vehicle: nothing sent since (a test's teardown
+        followed by the next one's setup would otherwise wait for a HEARTBEAT twice, ~1 s each)."""
+        if self.notes.get("safe_at_sent") != self.link.sent:
+            self.make_safe()
 
     def wait_height(self, cond, timeout: float) -> float | None:
         """Wait until cond(height) holds; the height then (None on timeout)."""

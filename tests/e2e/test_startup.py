@@ -172,7 +172,18 @@ def test_offboard_fly_stops_at_a_signal_while_it_compiles_and_leaves_nothing(tmp
     assert child is not None and not _alive(child)  # and no orphan mock
 
 
-def test_a_start_that_finds_no_autopilot_keeps_no_run_folder(tmp_path):
+@pytest.fixture
+def short_discovery(monkeypatch):
+    """Give up on a silent link after 2 s instead of 15 (what is tested is what happens then)."""
+    import functools
+
+    from offboard.runtime import app
+    from offboard.runtime.sequence import SequenceOptions
+
+    monkeypatch.setattr(app, "SequenceOptions", functools.partial(SequenceOptions, discover_wall_s=2.0))
+
+
+def test_a_start_that_finds_no_autopilot_keeps_no_run_folder(tmp_path, short_discovery):
     run = tmp_path / "nothing"
     res = fly(FlyOptions(connect=f"udpout://127.0.0.1:{_free_udp_port()}", run_dir=str(run), plots=False,
                          progress=False))
@@ -181,7 +192,7 @@ def test_a_start_that_finds_no_autopilot_keeps_no_run_folder(tmp_path):
     assert res.metrics["fly"]["run_dir"] is None and not run.exists()
 
 
-def test_a_run_folder_given_by_the_user_keeps_its_other_files(tmp_path):
+def test_a_run_folder_given_by_the_user_keeps_its_other_files(tmp_path, short_discovery):
     run = tmp_path / "mine"
     run.mkdir()
     (run / "notes.txt").write_text("mine")

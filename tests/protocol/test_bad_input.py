@@ -4,7 +4,6 @@ let a NaN reach the physics, and say in its counters and log what it rejected.""
 
 from __future__ import annotations
 
-import pytest
 import logging
 import math
 import random
@@ -70,7 +69,6 @@ def _arm(p1=1.0):
     return mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, p1, 0, 0, 0, 0, 0, 0)
 
 
-@pytest.mark.xfail(reason="known, open (issue 13): passes alone, failed in the full suite (order-dependent since the receive fast path and the mock's estimator merged; cause not yet found)", strict=False)
 def test_garbage_truncated_corrupted_unknown_frames_are_dropped_and_counted(caplog):
     caplog.set_level(logging.INFO, logger="sitl_mock")
     rng = random.Random(1234)
@@ -130,7 +128,6 @@ def _stream(c, seconds, thrust, rates=(0.0, 0.0, 0.0), hz=50.0):
         time.sleep(1.0 / hz)
 
 
-@pytest.mark.xfail(reason="known, open (issue 13): passes alone, failed in the full suite (order-dependent since the receive fast path and the mock's estimator merged; cause not yet found)", strict=False)
 def test_nan_and_inf_setpoints_and_commands_are_refused(caplog):
     caplog.set_level(logging.INFO, logger="sitl_mock")
     nan, inf = float("nan"), float("inf")
@@ -143,8 +140,12 @@ def test_nan_and_inf_setpoints_and_commands_are_refused(caplog):
         _stream(c, 1.2, hover)
         c.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
         c.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-        _stream(c, 0.3, hover + 0.1)
-        hb = recv(c, "HEARTBEAT", 2.0, cond=lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        # keep streaming until the 1 Hz HEARTBEAT says armed in OFFBOARD: a pause in the stream longer than
+        # COM_OF_LOSS_T (0.5 s) before that heartbeat is a legitimate offboard-loss failsafe, not bad input
+        hb, end = None, time.monotonic() + 3.0
+        while hb is None and time.monotonic() < end:
+            _stream(c, 0.05, hover + 0.1)
+            hb = recv(c, "HEARTBEAT", 0.01, cond=lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         assert hb is not None and hb.custom_mode == 6 << 16, hb
         before = dict(srv.call(srv.stats)["rejections"])
         # now poison: NaN / inf in every field that matters, interleaved with nothing valid
