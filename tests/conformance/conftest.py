@@ -51,6 +51,12 @@ KNOWN_MOCK_DIFFERENCES = {
     ("test_odometry_on_request", "mock-ardupilot"):
         "mock differs: real ArduCopter answers an ODOMETRY interval request DENIED; the mock streams ODOMETRY",
 }
+#: the parameters a known difference is limited to (the mock's ArduPilot personality streams these six unasked;
+#: ATTITUDE_QUATERNION, HIGHRES_IMU and ODOMETRY it does not send unasked, as the real ArduCopter)
+KNOWN_MOCK_DIFFERENCES_ONLY = {
+    ("test_default_streams", "mock-ardupilot"):
+        {"EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "LOCAL_POSITION_NED", "SYS_STATUS", "VFR_HUD"},
+}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -59,6 +65,9 @@ def pytest_collection_modifyitems(config, items):
         if cs is None or "target" not in cs.params:
             continue
         reason = KNOWN_MOCK_DIFFERENCES.get((item.originalname, cs.params["target"]))
+        only = KNOWN_MOCK_DIFFERENCES_ONLY.get((item.originalname, cs.params["target"]))
+        if only is not None and cs.params.get("msg") not in only:
+            reason = None  # the mock agrees on this one: a plain test, which must pass
         if reason:
             item.add_marker(pytest.mark.xfail(reason=reason, strict=False))
 
