@@ -14,6 +14,7 @@ so the app waits for the estimate):
   no config, no mass guess; SIH_MASS is set back to 1.0 kg afterwards;
 - ``tau0``: the scenario ``offboard setup`` writes for this vehicle with rule 8 (velocity consistency,
   docs/setup.md) switched off (``velocity_tau_s: 0``), flown with ``--config``: what rule 8 is worth;
+  ``tau<T>`` (e.g. ``tau0.05``): the same with ``velocity_tau_s: T`` [s];
 - ``sih_yaml``: ``--config configs/px4_sih.yaml`` on this PX4, and ``mock_sih_yaml``: the same scenario on the
   bundled mock in real time (no ``--connect``), for issue 12's side-by-side of the mock and the real SIH.
 
@@ -67,15 +68,23 @@ def set_px4_param(url: str, name: str, value: float, timeout_s: float = 20.0) ->
         conn.close()
 
 
-def _scenario_without_rule8(url: str, out: Path) -> str:
+def _scenario_with_tau(url: str, out: Path, tau_s: float) -> str:
+    """The scenario ``offboard setup`` writes for the vehicle at ``url``, with velocity_tau_s = tau_s."""
     from offboard.cli import main
 
     if main(["setup", "--connect", url, "--out", str(out), "--timeout", "90"]) != 0:
         raise RuntimeError("offboard setup failed")
     sc = yaml.safe_load(out.read_text())
-    sc["controller"]["gains"]["asmc"]["velocity_tau_s"] = 0.0
+    sc["controller"]["gains"]["asmc"]["velocity_tau_s"] = float(tau_s)
     out.write_text(yaml.safe_dump(sc, sort_keys=False))
     return str(out)
+
+
+def _is_tau(kind: str) -> bool:
+    try:
+        return kind.startswith("tau") and float(kind[3:]) >= 0.0
+    except ValueError:
+        return False
 
 
 def fly_one(kind: str, url: str, run_dir: Path) -> dict:
@@ -84,8 +93,8 @@ def fly_one(kind: str, url: str, run_dir: Path) -> dict:
         kw["mass_kg"] = 0.8
     elif kind == "sih1.6":
         print(f"SIH_MASS -> {set_px4_param(url, 'SIH_MASS', 1.6):g} kg", flush=True)
-    elif kind == "tau0":
-        kw = {"config": _scenario_without_rule8(url, run_dir.parent / "px4_sih_tau0.yaml")}
+    elif kind.startswith("tau"):
+        kw = {"config": _scenario_with_tau(url, run_dir.parent / f"px4_sih_{kind}.yaml", float(kind[3:]))}
     elif kind in ("sih_yaml", "mock_sih_yaml"):
         kw = {"config": str(ROOT / "configs/px4_sih.yaml")}
     try:
@@ -108,7 +117,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, help="folder for the run folders and figures.json")
     a = ap.parse_args(argv)
     kinds = [k for k in a.flights.split(",") if k]
-    bad = [k for k in kinds if k not in FLIGHTS]
+    bad = [k for k in kinds if k not in FLIGHTS and not _is_tau(k)]
     if bad:
         ap.error(f"--flights: unknown {bad} (choose from {FLIGHTS})")
     why = skip_reason("px4")
