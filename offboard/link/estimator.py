@@ -9,7 +9,11 @@ Two small pure classes (no I/O, no clock: every call takes the receive time), fe
   constant-position mode (no aiding: PX4 and ArduPilot dead-reckon before GPS, the position drifts metres);
   no GPS glitch / accelerometer error / uninitialised filter; ODOMETRY quality not -1 (failed); horizontal
   position variance below ``max_pos_var_m2`` (converged, not just valid: PX4 SIH flags the position valid
-  with a 0.8 m^2 variance that falls to 0.05 m^2 within ~5 s); and all of it continuously for ``hold_s``.
+  with a 0.8 m^2 variance that falls to 0.05 m^2 within ~5 s); and all of it continuously for ``hold_s``,
+  or for ``gps_hold_s`` while the horizontal variance is still GPS-grade (above ``tight_var_m2``): EKF2 keeps
+  converging well after its flags and variance say ready -- on PX4 SIH the first flight planned ~2 s after
+  that flew 0.062-0.066 m RMS in five boots, one planned 30 s later 0.036 m (docs/real_autopilots.md) --
+  while an estimate that is already tight (the mock's, motion capture, RTK) waits only ``hold_s``.
 * :class:`FrameResetDetector` -- an estimator reset moves the local frame under a vehicle that did not move:
   seen as a change of ODOMETRY ``reset_counter`` (PX4 counts position/velocity resets there) or, for a state
   source without a counter (LOCAL_POSITION_NED), as a position step no vehicle can make between two samples
@@ -53,9 +57,12 @@ class EstimatorHealth:
     """See the module docstring.  hold_s [s]: how long the estimate must stay good; max_pos_var_m2 [m^2]: the
     largest horizontal position variance (ODOMETRY pose covariance x/y) called converged."""
 
-    def __init__(self, hold_s: float = 2.0, max_pos_var_m2: float = 0.1):
+    def __init__(self, hold_s: float = 2.0, max_pos_var_m2: float = 0.1, *, tight_var_m2: float = 0.01,
+                 gps_hold_s: float = 30.0):
         self.hold_s = float(hold_s)
         self.max_pos_var_m2 = float(max_pos_var_m2)
+        self.tight_var_m2 = float(tight_var_m2)
+        self.gps_hold_s = max(float(gps_hold_s), self.hold_s)
         self.source: str | None = None  # "ESTIMATOR_STATUS" or "EKF_STATUS_REPORT"
         self.flags: int | None = None
         self.quality: int | None = None
@@ -96,6 +103,13 @@ class EstimatorHealth:
                        f"{self.max_pos_var_m2:g} m^2)")
         return out
 
+    def required_hold_s(self) -> float:
+        """How long the estimate must stay good [s]: gps_hold_s while its horizontal variance is known and above
+        tight_var_m2, else hold_s."""
+        if self.pos_var_m2 is not None and self.pos_var_m2 > self.tight_var_m2:
+            return self.gps_hold_s
+        return self.hold_s
+
     def _update(self, t: float) -> None:
         bad = self.problems()
         if bad:
@@ -112,8 +126,13 @@ class EstimatorHealth:
         if self._good_since is None:
             return Verdict(False, f"{self.source} flags {self.flags:#x}: {self._why}", key)
         held = now - self._good_since
-        if held < self.hold_s:
-            return Verdict(False, f"{self.source} good for {held:.1f} s of {self.hold_s:g} s", key + ("hold",))
+        need = self.required_hold_s()
+        if held < need:
+            why = f"{self.source} good for {held:.1f} s of {need:g} s"
+            if need > self.hold_s:
+                why += (f" (horizontal variance {self.pos_var_m2:.3g} m^2 > {self.tight_var_m2:g} m^2: a GPS-aided "
+                        "estimate that is still converging)")
+            return Verdict(False, why, key + ("hold",))
         var = f", horizontal variance {self.pos_var_m2:.3g} m^2" if self.pos_var_m2 is not None else ""
         return Verdict(True, f"{self.source} flags {self.flags:#x}{var}, good for {held:.1f} s")
 

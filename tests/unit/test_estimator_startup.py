@@ -48,13 +48,26 @@ def test_px4_boot_sequence_is_ready_only_once_aided_converged_and_held():
     h.on_odometry(0, _cov(0.81), 35.0)  # ... but the variance is still large
     assert h.verdict(36.0).ready is False and "not converged" in h.verdict(36.0).why
     h.on_odometry(0, _cov(0.047), 40.0)
-    assert h.verdict(41.0).ready is False  # good for 1 s of 2
-    assert h.verdict(42.1).ready is True
-    h.on_status("ESTIMATOR_STATUS", 0x37F | 1024, 43.0)  # GPS glitch
-    assert h.verdict(50.0).ready is False and "GPS glitch" in h.verdict(50.0).why
-    h.on_status("ESTIMATOR_STATUS", 0x37F, 51.0)
-    h.on_odometry(-1, _cov(0.04), 51.0)
-    assert h.verdict(60.0).ready is False and "quality -1" in h.verdict(60.0).why
+    assert h.verdict(41.0).ready is False  # good for 1 s ...
+    # ... of 30: a GPS-grade variance (0.047 m^2 > 0.01) holds for gps_hold_s, EKF2 is still converging
+    assert h.verdict(42.1).ready is False and "still converging" in h.verdict(42.1).why
+    assert h.verdict(69.9).ready is False
+    assert h.verdict(70.1).ready is True
+    h.on_status("ESTIMATOR_STATUS", 0x37F | 1024, 71.0)  # GPS glitch
+    assert h.verdict(80.0).ready is False and "GPS glitch" in h.verdict(80.0).why
+    h.on_status("ESTIMATOR_STATUS", 0x37F, 81.0)
+    h.on_odometry(-1, _cov(0.04), 81.0)
+    assert h.verdict(90.0).ready is False and "quality -1" in h.verdict(90.0).why
+
+
+def test_a_tight_estimate_is_held_only_hold_s():
+    """An estimate whose variance is already tight (the mock's 1e-4 m^2, motion capture, RTK) waits hold_s."""
+    h = EstimatorHealth(hold_s=2.0, max_pos_var_m2=0.1)
+    h.on_status("ESTIMATOR_STATUS", 0x37F, 10.0)
+    h.on_odometry(0, _cov(1e-4), 10.0)
+    assert h.verdict(11.9).ready is False and h.verdict(12.1).ready is True
+    h.on_odometry(0, _cov(0.02), 12.2)  # loosened: GPS-grade again, the longer hold applies from the start
+    assert h.verdict(13.0).ready is False and h.verdict(40.1).ready is True
 
 
 def test_ardupilot_ekf_flags_before_and_after_gps():
@@ -163,7 +176,7 @@ class _Vehicle:
     profile = PX4
 
     def __init__(self):
-        self.estimator = EstimatorHealth(hold_s=0.3)
+        self.estimator = EstimatorHealth(hold_s=0.3, gps_hold_s=0.6)
         self.clock = time.monotonic
         self.state = None
         self.statustexts = []
@@ -204,9 +217,9 @@ def test_the_start_up_waits_for_a_converged_estimate_and_says_what_is_missing():
         return time.monotonic() - t0
 
     waited = asyncio.run(main())
-    assert waited >= 0.5 + 0.4 + 0.3 - 0.05  # aided, converged, held
+    assert waited >= 0.5 + 0.4 + 0.6 - 0.05  # aided, converged, held (GPS-grade variance: gps_hold_s)
     text = " | ".join(said)
-    assert "constant-position" in text and "not converged" in text
+    assert "constant-position" in text and "not converged" in text and "still converging" in text
     assert said[-1].startswith("estimate valid and converged")
 
 
