@@ -200,9 +200,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="vehicle time per answer (default 0.004 = 250 Hz)")
     g.add_argument("--seed", type=nonneg_int, default=0, help="seed of every random process (default 0)")
     g.add_argument("--duration", type=nonneg, metavar="S", help="exit after S seconds of vehicle time")
-    g.add_argument("--estimator", choices=("px4_sih", "ideal"), default="px4_sih",
-                   help="what the autopilot publishes: px4_sih (default: 125 Hz samples, noise and a boot phase "
-                        "measured on the real PX4 SIH) or ideal (the true state at every step, valid at boot)")
+    g.add_argument("--estimator", choices=("measured", "ideal"), default="measured",
+                   help="what the autopilot publishes: measured (default: the personality's estimator as measured "
+                        "on the real one: PX4 SIH's EKF2, 125 Hz samples with cm-level noise; ArduCopter SITL's "
+                        "EKF3, sub-mm noise; and a boot phase) or ideal (the true state at every step, valid at "
+                        "boot)")
     g.add_argument("--boot-s", type=nonneg, default=1.0, metavar="S",
                    help="estimator boot phase: no valid position (arming refused) for S seconds, then the GPS "
                         "fusion jump (default 1; the real PX4 SIH takes ~35, ArduCopter ~43)")
@@ -281,7 +283,7 @@ def config_from_args(a, ap: argparse.ArgumentParser):
         seed=a.seed, link_faults=_link_faults(a), vehicle_faults=VehicleFaults(noise, tuple(events)),
         log_path=a.log, params=dict(a.param or []), home=a.home, duration_s=a.duration,
         estimator=EstimatorModel.ideal() if a.estimator == "ideal" else dataclasses.replace(
-            EstimatorModel.px4_sih(boot_s=a.boot_s), **(vehicle.estimator or {})))
+            EstimatorModel.for_personality(a.personality, boot_s=a.boot_s), **(vehicle.estimator or {})))
 
 
 def main(argv=None) -> int:

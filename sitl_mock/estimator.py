@@ -59,6 +59,26 @@ class EstimatorModel:
         """The figures measured on the real PX4 v1.15 SIH (module docstring), with a short boot for CI."""
         return EstimatorModel(boot_s=float(boot_s), seed=int(seed))
 
+    @staticmethod
+    def arducopter_sitl(boot_s: float = 1.0, seed: int = 0) -> "EstimatorModel":
+        """The real ArduCopter SITL's EKF3 at rest, measured by tools/probe_arducopter.py (2026-12-24, 40 s at
+        50 Hz after "EKF3 IMU0 is using GPS"): sample-to-sample 0.1 mm and 0.1 mm/s, a wander of 0.2-0.7 mm and
+        0.1-0.7 mm/s (std of the 1 s mean), body rates ~0.4 mrad/s, roll/pitch ~0.04 mrad, yaw ~3 mrad: some 40x
+        quieter than PX4 SIH's EKF2.  A fresh estimate at every vehicle step (EKF3's output predictor runs at
+        the main-loop rate).  Not modelled: the constant 1.5-1.7 cm/s horizontal velocity it reported while the
+        position stood still (the velocity consistency of docs/theory.md A17 removes such a bias)."""
+        return EstimatorModel(rate_hz=None, pos_noise_m=0.0001, pos_walk_m=0.0007, vel_noise_m_s=0.0001,
+                              vel_walk_m_s=0.0007, att_noise_rad=0.00005, gyro_noise_rad_s=(0.0004, 0.0004, 0.0004),
+                              boot_s=float(boot_s), seed=int(seed))
+
+    @staticmethod
+    def for_personality(personality: str, boot_s: float = 1.0, seed: int = 0) -> "EstimatorModel":
+        """The measured estimator of the real autopilot a personality stands for: PX4 SIH's EKF2 for "px4",
+        ArduCopter SITL's EKF3 for "ardupilot"."""
+        if personality == "ardupilot":
+            return EstimatorModel.arducopter_sitl(boot_s=boot_s, seed=seed)
+        return EstimatorModel.px4_sih(boot_s=boot_s, seed=seed)
+
     def validate(self) -> None:
         if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise ValueError(f"estimator rate_hz must be > 0 (or None), got {self.rate_hz!r}")

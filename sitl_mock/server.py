@@ -298,8 +298,9 @@ class ServerConfig:
     autopilot_hz: float | None = None  # None: the rate-loop rate (physics rate on an ideal plant); lockstep: its rate
     status_interval_s: float = 10.0  # wall seconds between summary log lines (0: never)
     trace_states: bool = False  # record (now, true state vector) after every tick in MockServer.trace
-    # what the autopilot's estimator publishes (sitl_mock/estimator.py): None = EstimatorModel.px4_sih() (rate,
-    # noise and boot phase measured on the real PX4 SIH) with the vehicle file's `estimator:` values over it;
+    # what the autopilot's estimator publishes (sitl_mock/estimator.py): None = the personality's measured one
+    # (EstimatorModel.for_personality: PX4 SIH's EKF2, ArduCopter SITL's EKF3) with the vehicle file's
+    # `estimator:` values over it;
     # EstimatorModel.ideal() gives the state as it is at every step
     estimator: EstimatorModel | None = None
 
@@ -330,7 +331,8 @@ def _default_factory(cfg: ServerConfig):
         kw: dict[str, Any] = {"sysid": sysid, "compid": compid, "params": dict(params)}
         model = cfg.estimator
         if model is None:
-            model = dataclasses.replace(EstimatorModel.px4_sih(), **(vehicle.params.estimator or {}))
+            model = dataclasses.replace(EstimatorModel.for_personality(cfg.personality),
+                                        **(vehicle.params.estimator or {}))
         if model is not None:
             model = dataclasses.replace(model, seed=model.seed + cfg.seed)
             kw["estimator"] = model

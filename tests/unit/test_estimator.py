@@ -1,6 +1,7 @@
 """The estimator output model: sample-and-hold at the estimator rate, delay, noise, boot phase and GPS jump;
 and how the personalities publish it (ODOMETRY, ESTIMATOR_STATUS, EKF_STATUS_REPORT, arming refusals)."""
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -131,3 +132,32 @@ def test_vehicle_file_carries_its_estimator_and_bad_values_name_the_field(tmp_pa
     bad.write_text(yaml.safe_dump(data))
     with pytest.raises(ConfigError, match=r"estimator.pos_walk_tau_s: must be > 0"):
         load_vehicle(bad)
+
+
+def test_each_personality_flies_on_its_real_autopilots_measured_estimator():
+    """PX4: EKF2 on SIH (125 Hz, cm-level wander); ArduPilot: ArduCopter SITL's EKF3 (every step, sub-mm;
+    tools/probe_arducopter.py).  Flying the ArduPilot personality on PX4's noise excited a roll/pitch mode the
+    real ArduCopter never showed (docs/mock.md)."""
+    from flightdata.airframe import load_vehicle
+    from sitl_mock.server import MockServer, ServerConfig
+
+    root = Path(__file__).resolve().parents[2]
+    paper = load_vehicle(root / "configs/vehicles/paper_airframe.yaml")
+    assert not paper.estimator  # no vehicle override: the personality's model as it is
+    models = {}
+    for personality in ("px4", "ardupilot"):
+        srv = MockServer(ServerConfig(vehicle=paper, personality=personality, links=["udpin://127.0.0.1:0"],
+                                      status_interval_s=0))
+        models[personality] = srv.autopilot.estimator.m
+    assert models["px4"].rate_hz == 125.0 and models["px4"].pos_walk_m == 0.03
+    ac = models["ardupilot"]
+    assert ac.rate_hz is None and ac.pos_walk_m < 0.001 and ac.vel_walk_m_s < 0.001 and ac.pos_noise_m < 0.001
+    # at rest, the 1 s mean of its position wanders by under 1 mm, as the real EKF3's did (0.2-0.7 mm)
+    est, out = Estimator(dataclasses.replace(ac, boot_s=0.0)), []
+    for k in range(20000):
+        t = k * 0.0025
+        est.observe(t, VehicleState.make(t))
+        out.append(est.output(t)[1].p)
+    p = np.array(out)
+    mean_1s = np.array([p[i:i + 400].mean(axis=0) for i in range(0, len(p) - 400, 40)])
+    assert np.all(mean_1s[:, :2].std(axis=0) < 0.001) and np.all(mean_1s[:, :2].std(axis=0) > 0.0001)
