@@ -45,7 +45,7 @@ controller:
       s_max: 1                                           # [m/s] bound on |S| off the path
       coupling_max: 1                                    # [rad/s] bound on the coupling term
       gamma_d: 2.777                                     # m (k_s / m / (2 x 1))^2: the estimate loop damped at 1
-      gamma_drag: 2.777                                  # gamma_d / (1 m/s)^2
+      gamma_drag: 5.554                                  # 2 gamma_d = gamma_d / (0.71 m/s)^2
       velocity_tau_s: 0.1                                # below 1 / (2 pi tau) the loop's velocity follows the estimated position's derivative
 thrust_model:
   max_thrust_n: 19.61                                    # m g / MPC_THR_HOVER (hover thrust m g at 0.5)

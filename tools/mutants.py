@@ -43,6 +43,8 @@ UNIT = ("tests/unit/test_asmc_adaptation.py::test_each_adaptation_step_is_dt_tim
         "tests/unit/test_asmc_adaptation.py")
 ATT = ("tests/unit/test_asmc.py",)
 ALL = ("tests/unit/test_asmc_adaptation.py", "tests/unit/test_asmc.py", "tests/unit/test_control_math.py")
+VCON = "offboard/control/velocity_consistency.py"
+VC_TESTS = ("tests/unit/test_velocity_consistency.py",)
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,15 @@ MUTANTS = (
     Mutant("k_beta scaled x10 in beta only", ASMC, "beta = -k_b * qv + kapb[0]", "beta = -10.0 * k_b * qv + kapb[0]",
            ATT),
     Mutant("body-rate output without beta (A12)", ASMC, "rates = wd_b + beta", "rates = wd_b + 0.0 * beta", ATT),
+    # --- velocity consistency (A17)
+    Mutant("velocity consistency: learning zeroed", VCON, "k = min(dt / self.tau_s, 1.0)",
+           "k = 0.0 * min(dt / self.tau_s, 1.0)", VC_TESTS),
+    Mutant("velocity consistency: rate x10", VCON, "k = min(dt / self.tau_s, 1.0)",
+           "k = min(10.0 * dt / self.tau_s, 1.0)", VC_TESTS),
+    Mutant("velocity consistency: correction sign flipped", VCON, "        return v + b\n", "        return v - b\n",
+           VC_TESTS),
+    Mutant("velocity consistency: jumps learned", VCON, "if not (abs(dx) <= self.jump_m and",
+           "if False and not (abs(dx) <= self.jump_m and", VC_TESTS),
     # --- projection operator
     Mutant("projection: no clip after the step", "offboard/math/projection.py",
            "        if out[i] > hi[i]:\n            out[i] = hi[i]", "        if False:\n            out[i] = hi[i]"),

@@ -14,11 +14,14 @@ so the app waits for the estimate):
   no config, no mass guess; SIH_MASS is set back to 1.0 kg afterwards;
 - ``tau0``: the scenario ``offboard setup`` writes for this vehicle with rule 8 (velocity consistency,
   docs/setup.md) switched off (``velocity_tau_s: 0``), flown with ``--config``: what rule 8 is worth;
-  ``tau<T>`` (e.g. ``tau0.05``): the same with ``velocity_tau_s: T`` [s];
+  ``tau<T>`` (e.g. ``tau0.05``): the same with ``velocity_tau_s: T`` [s]; ``gdrag<G>`` (e.g. ``gdrag2.78``):
+  the same with ``gamma_drag: G`` [kg/m^2] (rule 7's drag-estimate rate);
 - ``sih_yaml``: ``--config configs/px4_sih.yaml`` on this PX4, and ``mock_sih_yaml``: the same scenario on the
   bundled mock in real time (no ``--connect``), for issue 12's side-by-side of the mock and the real SIH.
 
-Writes DIR/<flight>/ (the run folders) and DIR/figures.json; prints one table.  The issue's targets: max error
+A flight named twice is flown twice (an A/B on one boot: ``--flights default,gdrag2.78,default,gdrag2.78``);
+the second is reported as ``<flight>#2``.  Writes DIR/<flight>/ (the run folders) and DIR/figures.json; prints
+one table.  The issue's targets: max error
 after settling <= 0.10 m (0.15 m for sih1.6), RMS over the last half <= 0.05 m, heading error p95 <= 0.1 rad,
 rate limit active <= 5 %, m-hat near 1.6 kg on sih1.6.
 """
@@ -68,23 +71,31 @@ def set_px4_param(url: str, name: str, value: float, timeout_s: float = 20.0) ->
         conn.close()
 
 
-def _scenario_with_tau(url: str, out: Path, tau_s: float) -> str:
-    """The scenario ``offboard setup`` writes for the vehicle at ``url``, with velocity_tau_s = tau_s."""
+def _scenario_with(url: str, out: Path, gain: str, value: float) -> str:
+    """The scenario ``offboard setup`` writes for the vehicle at ``url``, with controller.gains.asmc.<gain> set."""
     from offboard.cli import main
 
     if main(["setup", "--connect", url, "--out", str(out), "--timeout", "90"]) != 0:
         raise RuntimeError("offboard setup failed")
     sc = yaml.safe_load(out.read_text())
-    sc["controller"]["gains"]["asmc"]["velocity_tau_s"] = float(tau_s)
+    sc["controller"]["gains"]["asmc"][gain] = float(value)
     out.write_text(yaml.safe_dump(sc, sort_keys=False))
     return str(out)
 
 
-def _is_tau(kind: str) -> bool:
-    try:
-        return kind.startswith("tau") and float(kind[3:]) >= 0.0
-    except ValueError:
-        return False
+VARIANTS = {"tau": "velocity_tau_s", "gdrag": "gamma_drag"}  # flight-name prefix -> the gain it sets
+
+
+def _variant(kind: str) -> tuple[str, float] | None:
+    """(gain, value) of a ``tau<T>`` / ``gdrag<G>`` flight, None for any other name."""
+    for prefix, gain in VARIANTS.items():
+        if kind.startswith(prefix):
+            try:
+                value = float(kind[len(prefix):])
+            except ValueError:
+                return None
+            return (gain, value) if value >= 0.0 else None
+    return None
 
 
 def fly_one(kind: str, url: str, run_dir: Path) -> dict:
@@ -93,8 +104,9 @@ def fly_one(kind: str, url: str, run_dir: Path) -> dict:
         kw["mass_kg"] = 0.8
     elif kind == "sih1.6":
         print(f"SIH_MASS -> {set_px4_param(url, 'SIH_MASS', 1.6):g} kg", flush=True)
-    elif kind.startswith("tau"):
-        kw = {"config": _scenario_with_tau(url, run_dir.parent / f"px4_sih_{kind}.yaml", float(kind[3:]))}
+    elif _variant(kind) is not None:
+        gain, value = _variant(kind)
+        kw = {"config": _scenario_with(url, run_dir.parent / f"px4_sih_{run_dir.name}.yaml", gain, value)}
     elif kind in ("sih_yaml", "mock_sih_yaml"):
         kw = {"config": str(ROOT / "configs/px4_sih.yaml")}
     try:
@@ -117,7 +129,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, help="folder for the run folders and figures.json")
     a = ap.parse_args(argv)
     kinds = [k for k in a.flights.split(",") if k]
-    bad = [k for k in kinds if k not in FLIGHTS and not _is_tau(k)]
+    bad = [k for k in kinds if k not in FLIGHTS and _variant(k) is None]
     if bad:
         ap.error(f"--flights: unknown {bad} (choose from {FLIGHTS})")
     why = skip_reason("px4")
@@ -129,12 +141,14 @@ def main(argv=None) -> int:
     results: dict = {}
     with RealSITL("px4", instance=a.instance) as px4:
         print(f"PX4 SIH started (instance {a.instance}, {px4.url})", flush=True)
-        for k in kinds:
+        for i, k in enumerate(kinds):
+            n = kinds[:i + 1].count(k)
+            name = k if n == 1 else f"{k}#{n}"
             try:
-                results[k] = fly_one(k, px4.url, out / k)
+                results[name] = fly_one(k, px4.url, out / name.replace("#", "_"))
             except Exception as exc:  # noqa: BLE001 - one failed flight must not lose the others' figures
-                results[k] = {"error": f"{type(exc).__name__}: {exc}"}
-            print(f"{k}: {json.dumps(results[k])}", flush=True)
+                results[name] = {"error": f"{type(exc).__name__}: {exc}"}
+            print(f"{name}: {json.dumps(results[name])}", flush=True)
             (out / "figures.json").write_text(json.dumps(results, indent=1))
     w = 14
     print(f"\n{'':<28}" + "".join(f"{k:>{w}}" for k in results))

@@ -36,8 +36,8 @@ The rules, in order (SI units; "norm" is the autopilot's normalized command):
    heaviest vehicle that still hovers with room to climb and steer); s_max, coupling_max as configs/paper_realistic.
 7. Force-disturbance and drag estimates (docs/theory.md A13-A15): with d_hat' = gamma_d S the loop
    m S' = -k_s S + (d - d_hat) is second order, w_d = sqrt(gamma_d / m); damped at ZETA_D:
-   gamma_d = m (k_s / m / (2 ZETA_D))^2 [kg/s^2]; the drag estimate learns as fast at V_DRAG:
-   gamma_drag = gamma_d / V_DRAG^2 [kg/m^2]; bounds |d_hat| <= FORCE_SHARE m g, D_hat in [0, 2 m / 1 s].
+   gamma_d = m (k_s / m / (2 ZETA_D))^2 [kg/s^2]; the drag estimate learns as fast at V_DRAG = 0.71 m/s:
+   gamma_drag = gamma_d / V_DRAG^2 = 2 gamma_d [kg/m^2]; bounds |d_hat| <= FORCE_SHARE m g, D_hat in [0, 2 m / 1 s].
 8. Velocity consistency (docs/theory.md A17): a navigation filter's velocity and the derivative of its
    position differ (PX4 EKF2 on SIH: 0.1-0.3 m/s), which S = 0 turns into a position error |b| / c; the loop
    follows the position's derivative below 1 / (2 pi VELOCITY_TAU_S): velocity_tau_s = VELOCITY_TAU_S [s].
@@ -68,7 +68,7 @@ S_MAX = 1.0  # [m/s] bound on |S| (configs/paper_realistic.yaml)
 COUPLING_MAX = 1.0  # [rad/s] bound on the coupling term
 R_CMD_ARDUPILOT = 3.0  # [rad/s] rate limit of our command on ArduPilot (the slew rule trades it for bandwidth)
 ZETA_D = 1.0  # damping of the disturbance-estimate loop
-V_DRAG = 1.0  # [m/s] speed at which the drag estimate learns as fast as the force estimate
+V_DRAG = math.sqrt(0.5)  # [m/s] speed at which the drag estimate learns as fast as the force estimate
 FORCE_SHARE = 0.3  # |d_hat| bound as a share of the weight (~17 deg of tilt)
 VELOCITY_TAU_S = 0.1  # [s] velocity-consistency time constant (PX4 SIH first flight: 0.062 m RMS, 0.374 m off)
 
@@ -239,7 +239,7 @@ def design(autopilot: str, params: dict, *, mass_kg: float | None = None, name: 
     gamma_d = d.note("controller.gains.asmc.gamma_d", _r(m * (k_s / m / (2.0 * ZETA_D)) ** 2),
                      f"m (k_s / m / (2 x {ZETA_D:g}))^2: the estimate loop damped at {ZETA_D:g}")
     gamma_drag = d.note("controller.gains.asmc.gamma_drag", _r(gamma_d / V_DRAG ** 2),
-                        f"gamma_d / ({V_DRAG:g} m/s)^2")
+                        f"2 gamma_d = gamma_d / ({V_DRAG:.2f} m/s)^2")
     fb = d.note("controller.bounds.force_disturbance_n", _r(FORCE_SHARE * m * G), f"{FORCE_SHARE} m g per axis")
     db = d.note("controller.bounds.drag_n_s_m", [0.0, _r(2.0 * m)], "[0, 2 m / 1 s]")
     # 8. velocity consistency
