@@ -485,11 +485,16 @@ class FlightSequence:
             return "GUIDED_NOGPS"
         return p.control_mode
 
-    async def _request_mode(self, mode: str, tries: int, *, interruptible: bool = True) -> None:
+    async def _request_mode(self, mode: str, tries: int, *, interruptible: bool = True, done=None) -> None:
+        """Ask for ``mode`` until HEARTBEAT shows it (``tries`` requests); ``done()`` true ends it too: what the
+        mode was asked for has happened (a hand-back to land: the vehicle is down and disarmed)."""
         v = self.vehicle
         why = ""
         for i in range(tries):
             if v.mode == mode:
+                return
+            if done is not None and done():
+                self.say(f"mode {mode} not confirmed, but not needed any more: landed and disarmed (now {v.mode})")
                 return
             mark = len(v.statustexts)
             try:
@@ -497,8 +502,13 @@ class FlightSequence:
             except LinkTimeout:
                 res = None
             if res == ACCEPTED:
-                if await self._wait(lambda: v.mode == mode, self.opt.confirm_s, interruptible=interruptible):
-                    self.say(f"mode {mode} confirmed by HEARTBEAT")
+                if await self._wait(lambda: v.mode == mode or (done is not None and done()), self.opt.confirm_s,
+                                    interruptible=interruptible):
+                    if v.mode == mode:
+                        self.say(f"mode {mode} confirmed by HEARTBEAT")
+                    else:
+                        self.say(f"mode {mode} not confirmed, but not needed any more: landed and disarmed "
+                                 f"(now {v.mode})")
                     return
                 why = f"ACCEPTED, but HEARTBEAT still shows {v.mode}{self._last_text(mark)}"
             else:
@@ -590,8 +600,12 @@ class FlightSequence:
         held = self.loop.mode == "fly"
         if held:
             self.loop.hold()
+        v = self.vehicle
+        # PX4 returns to the last armable user mode (OFFBOARD) once AUTO.LAND has disarmed: a request still being
+        # retried then (lost answers) must not land a vehicle that is already down
+        down = (lambda: v.armed is False and v.on_ground is not False) if mode == v.profile.handback["land"] else None
         try:
-            await self._request_mode(mode, self.opt.handback_tries, interruptible=False)
+            await self._request_mode(mode, self.opt.handback_tries, interruptible=False, done=down)
         except SequenceError:
             if held and self.vehicle.state is not None:  # refused: we are still the ones flying it
                 st = self.vehicle.state

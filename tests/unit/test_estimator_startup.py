@@ -276,3 +276,42 @@ def test_in_lockstep_the_estimate_hold_is_counted_in_vehicle_time_not_host_time(
             int(t_vehicle[0] * 1e6), 0x37F, 0, 0, 0, 0, 0, 0, 0, 0)), 1000.0)
         ready = veh.estimate_verdict().ready
         assert ready is (t_vehicle[0] >= 2.0 - 1e-9), (t_vehicle[0], veh.estimate_verdict().why)
+
+
+# ---- the hand-back ----------------------------------------------------------------------------------------
+class _HandbackVehicle(_Vehicle):
+    """PX4 that lands and disarms in AUTO.LAND but whose HEARTBEATs showing it are lost: after the disarm it
+    reports OFFBOARD again (PX4 v1.15 returns to the last armable user mode), and every DO_SET_MODE is ACCEPTED."""
+
+    def __init__(self):
+        super().__init__()
+        self.mode, self.armed, self.on_ground, self.requests = "OFFBOARD", True, False, 0
+
+    async def set_mode(self, mode):
+        self.requests += 1
+        if self.requests == 2:  # the vehicle landed and disarmed while the first answer was being waited for
+            self.armed, self.on_ground = False, True
+        return 0  # MAV_RESULT_ACCEPTED
+
+
+class _HoldLoop(_Loop):
+    mode = "fly"
+
+    def hold(self):
+        self.mode = "hold"
+
+    def keepalive(self):
+        self.mode = "keepalive"
+
+
+def test_the_hand_back_to_land_stops_asking_once_the_vehicle_is_down_and_disarmed():
+    """A lossy link: AUTO.LAND is never confirmed by HEARTBEAT, and PX4 shows OFFBOARD after it disarmed.  The
+    sequence must not keep asking to land a vehicle that is down (a late request lands it in AUTO.LAND and
+    leaves the user a mode they did not choose), nor report the hand-back as failed."""
+    veh, said = _HandbackVehicle(), []
+    seq = FlightSequence(veh, _HoldLoop(), None, SafetyLimits(),
+                         SequenceOptions(confirm_s=0.05, retry_s=0.01, handback_tries=10), say=said.append)
+    asyncio.run(seq._handback("land", "mission complete"))
+    assert seq.handed_back_to == "AUTO.LAND"
+    assert veh.requests == 2, said  # asked again once, then saw it down and stopped
+    assert any("not needed any more: landed and disarmed" in s for s in said)
