@@ -10,8 +10,6 @@ Bad flag values exit with status 2 and a message naming the flag.  See docs/mock
 
 from __future__ import annotations
 
-import dataclasses
-
 import argparse
 import logging
 import math
@@ -282,8 +280,8 @@ def config_from_args(a, ap: argparse.ArgumentParser):
         lockstep=a.lockstep, lockstep_timeout_s=a.lockstep_timeout, lockstep_period_s=a.lockstep_period,
         seed=a.seed, link_faults=_link_faults(a), vehicle_faults=VehicleFaults(noise, tuple(events)),
         log_path=a.log, params=dict(a.param or []), home=a.home, duration_s=a.duration,
-        estimator=EstimatorModel.ideal() if a.estimator == "ideal" else dataclasses.replace(
-            EstimatorModel.for_personality(a.personality, boot_s=a.boot_s), **(vehicle.estimator or {})))
+        estimator=EstimatorModel.ideal() if a.estimator == "ideal" else EstimatorModel.measured(
+            a.personality, vehicle.estimator, boot_s=a.boot_s))
 
 
 def main(argv=None) -> int:

@@ -20,6 +20,7 @@ Deterministic for a seed.  :meth:`EstimatorModel.ideal` is the old behaviour (th
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -78,6 +79,11 @@ class EstimatorModel:
         if personality == "ardupilot":
             return EstimatorModel.arducopter_sitl(boot_s=boot_s, seed=seed)
         return EstimatorModel.px4_sih(boot_s=boot_s, seed=seed)
+
+    @staticmethod
+    def measured(personality: str, overrides: dict | None = None, boot_s: float = 1.0) -> "EstimatorModel":
+        """The mock's default: :meth:`for_personality` with a vehicle file's ``estimator:`` values over it."""
+        return dataclasses.replace(EstimatorModel.for_personality(personality, boot_s=boot_s), **(overrides or {}))
 
     def validate(self) -> None:
         if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and self.rate_hz > 0):

@@ -331,8 +331,7 @@ def _default_factory(cfg: ServerConfig):
         kw: dict[str, Any] = {"sysid": sysid, "compid": compid, "params": dict(params)}
         model = cfg.estimator
         if model is None:
-            model = dataclasses.replace(EstimatorModel.for_personality(cfg.personality),
-                                        **(vehicle.params.estimator or {}))
+            model = EstimatorModel.measured(cfg.personality, vehicle.params.estimator)
         if model is not None:
             model = dataclasses.replace(model, seed=model.seed + cfg.seed)
             kw["estimator"] = model

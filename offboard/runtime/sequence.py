@@ -490,25 +490,28 @@ class FlightSequence:
         mode was asked for has happened (a hand-back to land: the vehicle is down and disarmed)."""
         v = self.vehicle
         why = ""
+        needed = (lambda: True) if done is None else (lambda: not done())
+
+        def not_needed() -> None:
+            self.say(f"mode {mode} not confirmed, but not needed any more: landed and disarmed (now {v.mode})")
+
         for i in range(tries):
             if v.mode == mode:
                 return
-            if done is not None and done():
-                self.say(f"mode {mode} not confirmed, but not needed any more: landed and disarmed (now {v.mode})")
-                return
+            if not needed():
+                return not_needed()
             mark = len(v.statustexts)
             try:
                 res = await v.set_mode(mode)
             except LinkTimeout:
                 res = None
             if res == ACCEPTED:
-                if await self._wait(lambda: v.mode == mode or (done is not None and done()), self.opt.confirm_s,
+                if await self._wait(lambda: v.mode == mode or not needed(), self.opt.confirm_s,
                                     interruptible=interruptible):
                     if v.mode == mode:
                         self.say(f"mode {mode} confirmed by HEARTBEAT")
                     else:
-                        self.say(f"mode {mode} not confirmed, but not needed any more: landed and disarmed "
-                                 f"(now {v.mode})")
+                        not_needed()
                     return
                 why = f"ACCEPTED, but HEARTBEAT still shows {v.mode}{self._last_text(mark)}"
             else:
