@@ -67,6 +67,7 @@ class MavsdkVehicle(VehicleEvents):
         self.stats = LinkStats()
         self.timesync = TimesyncStats()
         self.states = 0
+        self.state_batches = 0  # one state per batch here
         self.statustexts: list[StatusText] = []
         self.target_system: int | None = None
         self.target_component = 1
@@ -182,6 +183,7 @@ class MavsdkVehicle(VehicleEvents):
         self._state = VehicleState(v.timestamp_us * 1e-6, self._pv[0].copy(), self._pv[1].copy(), q, self._w.copy())
         self._state_rx = t_rx
         self.states += 1
+        self.state_batches += 1
         if self.on_state_batch is not None:
             self.on_state_batch()
 

@@ -164,6 +164,8 @@ class MavlinkVehicle(VehicleEvents):
         #: queue on the uplink as a setpoint does); run_services then sends none
         self.timesync_by_loop = False
         self.states = 0
+        #: datagrams that produced a new state (the rate the control loop sees new states at)
+        self.state_batches = 0
         self._acks: dict[int, asyncio.Future] = {}
         self._params: dict[str, asyncio.Future] = {}
         self._changed: asyncio.Event | None = None
@@ -320,6 +322,8 @@ class MavlinkVehicle(VehicleEvents):
         self._batch_pending = False
         new, anything = self._batch_new_state, self._batch_any_state
         self._batch_new_state = self._batch_any_state = False
+        if new:
+            self.state_batches += 1
         if (new or (anything and self.answer_any_state)) and self.on_state_batch is not None:
             self.on_state_batch()
         self._changed.set()

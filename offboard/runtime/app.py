@@ -796,6 +796,7 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
             if loop.predict_auto else loop.predict_s * 1e3,
             "predict_mode": "auto" if loop.predict_auto else ("off" if loop.predict_s == 0.0 else "fixed"),
             "delay_estimate": loop.delay.summary() if loop.delay is not None else None,
+            "state_rate_hz": seq.state_rate_hz,  # measured before take-off (vehicle time)
             "final_mode": seq.final_mode,
             "final_armed": seq.final_armed,
             "handed_back_to": seq.handed_back_to,

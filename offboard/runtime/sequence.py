@@ -1,6 +1,6 @@
 """The flight sequence: a small state machine from connecting to handing the vehicle back.
 
-    connect -> configure -> preflight (estimate) -> prestream -> mode -> arm -> anchor -> fly (plan) -> handback
+    connect -> configure -> preflight (estimate, state rate) -> prestream -> mode -> arm -> anchor -> fly (plan) -> handback
       -> landing -> done
                                  any refusal: bounded retries, then "refused" with the reason
                   a fault, SIGINT/SIGTERM: -> failsafe/abort -> hold (or silence) -> handback -> landing -> done
@@ -92,6 +92,12 @@ class SequenceOptions:
     estimate_report_s: float = 5.0  # how often the wait says what is still missing
     no_status_s: float = 2.0  # no estimator status this long after asking: rely on the arming checks
     liftoff: bool = True  # from the ground: level rates + thrust ramp until airborne (runtime/liftoff.py)
+    #: the slowest state stream the controller is flown on [Hz] (vehicle time): PX4's default ODOMETRY stream
+    #: (~30 Hz, what a lost or refused SET_MESSAGE_INTERVAL leaves) limit-cycles the attitude under 10 % packet
+    #: loss (docs/realtime.md, "State rate"); real PX4 SIH sends ~124 Hz when 250 Hz is asked, ArduCopter ~170 Hz
+    min_state_hz: float = 50.0
+    state_rate_window_s: float = 1.0  # the state rate is measured over at least this long
+    state_rate_tries: int = 3  # measurements (each after asking for the streams again) before refusing
 
     def __post_init__(self):
         for name in ("end", "on_fault"):
@@ -133,6 +139,8 @@ class FlightSequence:
         self._force_exit = False
         self.resets: list = []  # FrameReset (offboard/link/estimator.py) seen while we had a plan
         self.estimate_wait_s: float | None = None  # how long the start-up waited for the estimate
+        self.state_rate_hz: float | None = None  # the state rate measured before take-off [Hz, vehicle time]
+        self._rate_mark: tuple[float, int] | None = None
         if hasattr(vehicle, "on_frame_reset"):
             vehicle.on_frame_reset = self.on_frame_reset
 
@@ -293,6 +301,7 @@ class FlightSequence:
             raise SequenceError(f"no vehicle state (message {names}) within {self.opt.first_state_wall_s:g} s"
                                 f"{'; rejected: ' + str(v.assembler.rejected) if v.assembler.rejected else ''}")
         v.answer_any_state = False
+        self._rate_mark = (self.loop.now(), v.state_batches)
         self.say(f"state from {v.assembler.source or ' + '.join(str(m) for m in p.state_streams)} at {rate:g} Hz "
                  "requested")
 
@@ -339,6 +348,46 @@ class FlightSequence:
                     self.say(f"waiting for a valid, converged estimate ({waited:.0f} s): {why}")
                     last_say, last_why = waited, key
             await v.changed(0.1)
+
+    async def _check_state_rate(self) -> None:
+        """Measure the rate new states arrive at (over the time since the streams were configured, at least
+        ``state_rate_window_s``); below ``min_state_hz`` ask for the streams again and measure again, at most
+        ``state_rate_tries`` times, then refuse to take off: a lost or refused SET_MESSAGE_INTERVAL leaves the
+        autopilot's default stream (PX4: ODOMETRY at ~30 Hz), too slow for the attitude gains."""
+        v, p = self.vehicle, self.vehicle.profile
+        asked = self.loop.rate_hz
+        need = min(self.opt.min_state_hz, asked)
+        names = v.assembler.source or " + ".join(str(m) for m in p.state_streams)
+        t0, n0 = self._rate_mark if self._rate_mark is not None else (self.loop.now(), v.state_batches)
+        hz = 0.0
+        for attempt in range(1, self.opt.state_rate_tries + 1):
+            left = t0 + self.opt.state_rate_window_s - self.loop.now()
+            if left > 0:
+                await self._sleep(left)
+            dt = self.loop.now() - t0
+            hz = (v.state_batches - n0) / dt if dt > 0 else 0.0
+            if hz >= need:
+                self.state_rate_hz = hz
+                self.say(f"state at {hz:.0f} Hz ({asked:g} Hz asked, over {dt:.1f} s)")
+                return
+            self.state_rate_hz = hz
+            if attempt == self.opt.state_rate_tries:
+                break
+            self.say(f"warning: the state ({names}) arrives at {hz:.0f} Hz, {asked:g} Hz asked and at least "
+                     f"{need:g} Hz needed: asking again ({attempt}/{self.opt.state_rate_tries - 1})")
+            for mid in p.state_streams:
+                try:
+                    res = await v.set_message_interval(mid, asked)
+                except LinkTimeout:
+                    res = None
+                if res != ACCEPTED:
+                    self.say(f"warning: SET_MESSAGE_INTERVAL({mid}, {asked:g} Hz) -> "
+                             f"{'no answer' if res is None else v.result_name(res)}")
+            await self._sleep(0.1)  # the new interval takes effect, then a fresh measurement
+            t0, n0 = self.loop.now(), v.state_batches
+        raise SequenceError(f"the state ({names}) arrives at {hz:.0f} Hz after asking {self.opt.state_rate_tries} "
+                            f"times for {asked:g} Hz; the controller needs at least {need:g} Hz (a link whose data "
+                            "rate caps the streams? PX4: MAV_<n>_RATE; ArduPilot: SERIALn_BAUD)")
 
     @property
     def _baseline(self):
@@ -417,6 +466,7 @@ class FlightSequence:
         self._enter("preflight")
         v = self.vehicle
         await self._wait_estimate()
+        await self._check_state_rate()
         await self._wait(lambda: v.landed_state is not None and v.home is not None, 2.0, wall_s=3.0)
         st = v.state
         on_ground = self._on_ground()

@@ -273,6 +273,58 @@ def test_ten_percent_loss_each_way(tmp_path):
     assert m["rmse_last_half_m"] < 0.03 and m["fly"]["max_error_mission_m"] < 0.1
 
 
+def _drop_odometry_interval(times):
+    """on_server hook: the autopilot never sees the first `times` SET_MESSAGE_INTERVAL(ODOMETRY, > 0) commands
+    (a lost request and its resends); returns the list of the (rate [Hz]) requests it did see."""
+    from sitl_mock.autopilot.base import Outcome
+
+    seen = []
+
+    def hook(srv):
+        handle = srv.autopilot.handle
+        left = [times]
+
+        def h(msg, now, src):
+            if msg.get_type() == "COMMAND_LONG" and int(msg.command) == 511 and int(msg.param1) == 331 \
+                    and msg.param2 > 0:
+                if left[0] > 0:
+                    left[0] -= 1
+                    return Outcome()  # nothing heard: no ACK
+                seen.append(1e6 / msg.param2)
+            return handle(msg, now, src)
+        srv.autopilot.handle = h
+    return hook, seen
+
+
+def test_a_lost_state_stream_request_is_noticed_by_its_rate_and_asked_again(tmp_path):
+    """The request for 250 Hz ODOMETRY is lost with both resends (p ~ 0.7 % per flight at 10 % loss each way;
+    it failed test_ten_percent_loss_each_way once under load): PX4's default 30 Hz stream is measured before
+    take-off, the request is sent again, and the flight goes on at 250 Hz."""
+    hook, seen = _drop_odometry_interval(3)
+    res, _ = _faulty_flight(tmp_path, on_server=hook)
+    m = res.metrics
+    f = m["fly"]
+    assert m["ok"], (m["failure"], f["events"])
+    assert any("arrives at" in e and "asking again (1/2)" in e for e in f["events"]), f["events"]
+    assert seen and seen[0] == pytest.approx(250.0)
+    assert f["state_rate_hz"] > 200.0
+    assert m["rmse_last_half_m"] < 0.01
+
+
+def test_a_state_stream_the_autopilot_will_not_speed_up_is_refused_on_the_ground(tmp_path):
+    """The autopilot never applies the ODOMETRY interval (a rate-capped link): the app measures ~30 Hz three
+    times, refuses to take off, says why, and the vehicle stays disarmed on the ground."""
+    hook, seen = _drop_odometry_interval(10**6)
+    res, srv = _faulty_flight(tmp_path, on_server=hook)
+    m = res.metrics
+    f = m["fly"]
+    assert not m["ok"] and f["outcome"] == "refused"
+    assert "ODOMETRY" in m["failure"] and "needs at least 50 Hz" in m["failure"], m["failure"]
+    assert 20.0 < f["state_rate_hz"] < 40.0  # PX4's default ODOMETRY stream on the onboard link
+    assert not seen and not srv.autopilot.armed and srv.vehicle.on_ground and not srv.vehicle.crashed
+    assert f["final_armed"] is False
+
+
 def test_twenty_ms_latency_with_jitter_each_way_compensated_by_default(tmp_path):
     """20 +- 5 ms each way, no --predict-ms: uncompensated, these gains (attitude bandwidth 20 rad/s) ride the
     rate limit (0.19 m RMS, measured with --predict-ms 0); by default the link delay is estimated online from
