@@ -1117,11 +1117,14 @@ class MockServer:
         start at once (exit code 130 / 143); once serving, it asks for the orderly stop."""
         import signal
 
+        start_signal = []
+
         def on_signal(signum, frame):
             loop, ev = self._loop, self._stop_req
             if self._running and loop is not None and ev is not None and not loop.is_closed():
                 loop.call_soon_threadsafe(ev.set)
             else:
+                start_signal.append(int(signum))
                 raise _StartInterrupted(signum)
 
         old = {}
@@ -1138,6 +1141,14 @@ class MockServer:
             return 128 + e.signum
         except KeyboardInterrupt:
             pass
+        except BaseException:
+            # the signal's exception, raised in the middle of the warm-up, can make the code it interrupted
+            # fail in its own clean-up (numba, stopped mid-compile: "no compiled object yet"), and that error
+            # replaces it: the signal still decides the exit
+            if not start_signal:
+                raise
+            self._close_links()
+            return 128 + start_signal[0]
         finally:
             for sig, h in old.items():
                 signal.signal(sig, h)

@@ -124,6 +124,37 @@ def test_sitl_mock_stops_at_a_signal_while_it_starts(tmp_path, sig):
         s.bind(("127.0.0.1", port))  # nothing holds the port
 
 
+def _interrupted_then_failing():
+    """What happened under load in CI: the start-up signal's exception was raised inside numba's compiler, whose
+    clean-up then failed ("no compiled object yet"), and that error replaced the signal's."""
+    try:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(2.0)  # the handler raises here
+    finally:
+        raise RuntimeError("no compiled object yet for <Library '_rp_feasible'>")
+
+
+def test_sitl_mock_start_up_signal_decides_the_exit_even_when_the_interrupted_code_then_fails():
+    from sitl_mock.server import MockServer, ServerConfig
+
+    srv = MockServer(ServerConfig(links=[f"udpin://127.0.0.1:{_free_udp_port()}"]))
+
+    async def serve():
+        _interrupted_then_failing()
+    srv.serve = serve
+    assert srv.run() == 128 + signal.SIGTERM
+
+
+def test_offboard_fly_start_up_signal_decides_the_outcome_even_when_the_interrupted_code_then_fails(
+        tmp_path, monkeypatch):
+    from offboard.runtime import app
+
+    monkeypatch.setattr(app, "check_from_vehicle", lambda opts: _interrupted_then_failing())
+    with pytest.raises(app.StartupInterrupted, match="SIGTERM"):
+        fly(FlyOptions(run_dir=str(tmp_path / "run"), plots=False, progress=False))
+    assert not (tmp_path / "run").exists()
+
+
 @pytest.mark.slow
 def test_sitl_mock_stops_at_a_signal_while_it_serves(tmp_path):
     port = _free_udp_port()
