@@ -28,7 +28,11 @@ def warm_up(params: VehicleParams, personality: str = "px4") -> None:
         for k in range(12):
             ap.step(k * dt)
             veh.advance(dt)
-        for msg_id in ap.default_streams():
+        ids = set(ap.default_streams())
+        telem = getattr(ap, "telem", None)
+        if telem is not None:  # what a client may ask for (ArduPilot streams nothing unasked)
+            ids |= set(telem.ids())
+        for msg_id in sorted(ids):
             ap.telemetry(msg_id, 12 * dt)
         if params.motors is not None:
             veh.command_rates(np.zeros(3), 0.3)

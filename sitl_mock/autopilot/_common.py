@@ -405,14 +405,19 @@ class MessageIntervals:
     The autopilot does not own the server's stream table; it remembers what it asked for per link, which is
     what GET_MESSAGE_INTERVAL reports (default rate otherwise)."""
 
-    def __init__(self, telemetry: Telemetry, defaults: dict[int, float], *, heartbeat_settable: bool):
+    def __init__(self, telemetry: Telemetry, defaults: dict[int, float], *, heartbeat_settable: bool,
+                 denied: frozenset = frozenset()):
+        """denied: messages this autopilot has no stream for and answers DENIED (to SET_MESSAGE_INTERVAL and
+        REQUEST_MESSAGE): ArduCopter without visual odometry, ODOMETRY."""
         self.telemetry = telemetry
         self.defaults = defaults
         self.heartbeat_settable = heartbeat_settable
+        self.denied = frozenset(int(m) for m in denied)
         self.requested: dict[tuple[int, int], float] = {}
 
     def streamable(self, msg_id: int) -> bool:
-        return msg_id in self.telemetry.ids() and msg_id not in (AUTOPILOT_VERSION, PROTOCOL_VERSION)
+        return msg_id in self.telemetry.ids() and msg_id not in (AUTOPILOT_VERSION, PROTOCOL_VERSION) \
+            and msg_id not in self.denied
 
     def set_interval(self, cmd: Cmd, source: Source, px4_strict: bool):
         """-> (result, intervals, reason)."""
@@ -426,6 +431,8 @@ class MessageIntervals:
         msg_id = int(p[1])
         if msg_id == HEARTBEAT and not self.heartbeat_settable:
             return FAILED, [], "SET_MESSAGE_INTERVAL: HEARTBEAT interval cannot be changed"
+        if msg_id in self.denied:
+            return DENIED, [], f"SET_MESSAGE_INTERVAL: message {msg_id} is not available here"
         if not self.streamable(msg_id):
             return FAILED, [], f"SET_MESSAGE_INTERVAL: no stream for message {msg_id}"
         iv = float(p[2])
@@ -454,7 +461,7 @@ class MessageIntervals:
 
     def request_message(self, cmd: Cmd, now: float, source: Source):
         """-> (result, replies)."""
-        if not finite(cmd.p[1]):
+        if not finite(cmd.p[1]) or int(cmd.p[1]) in self.denied:
             return DENIED, []
         msg = self.telemetry.build(int(cmd.p[1]), now)
         if msg is None:

@@ -25,9 +25,9 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl_mock.frames import quat_from_wire as from_mavlink_quat
 from sitl_mock.autopilot._common import (
-    ACCEPTED, ATTITUDE, AUTOPILOT_VERSION, BATTERY_STATUS, CRITICAL, DENIED, EXTENDED_SYS_STATE, FAILED,
-    GLOBAL_POSITION_INT, GPS_RAW_INT, HEARTBEAT, HOME_POSITION, INFO, LOCAL_POSITION_NED, PREARM,
-    PROTOCOL_VERSION, SENSORS, SYS_STATUS, UNSUPPORTED, VFR_HUD, WARNING, Cmd, MessageIntervals, command_ack,
+    ACCEPTED, AUTOPILOT_VERSION, CRITICAL, DENIED, FAILED,
+    HEARTBEAT, HOME_POSITION, INFO, ODOMETRY, PREARM,
+    PROTOCOL_VERSION, SENSORS, UNSUPPORTED, WARNING, Cmd, MessageIntervals, command_ack,
     finite, tilt_deg,
 )
 from sitl_mock.autopilot._core import CoreAutopilot
@@ -50,13 +50,12 @@ OPT_THRUST_AS_THRUST = 8  # GUID_OPTIONS bit 3
 
 ARDUPILOT_HOME = (-35.363261, 149.165230, 584.0)  # ArduPilot SITL's default location (CMAC)
 
-# SRx_* stream groups as ArduCopter SITL starts them (EXT_STAT 2, EXTRA1 4, EXTRA2 4, EXTRA3 2, POSITION 2):
-# SYS_STATUS/GPS_RAW_INT (EXT_STAT), ATTITUDE (EXTRA1), VFR_HUD (EXTRA2), BATTERY_STATUS / EXTENDED_SYS_STATE
-# (EXTRA3), GLOBAL/LOCAL_POSITION (POSITION).  ATTITUDE_QUATERNION, ODOMETRY, HIGHRES_IMU: on request only.
-ARDUPILOT_STREAMS = {
-    HEARTBEAT: 1.0, SYS_STATUS: 2.0, GPS_RAW_INT: 2.0, ATTITUDE: 4.0, VFR_HUD: 4.0, BATTERY_STATUS: 2.0,
-    EXTENDED_SYS_STATE: 2.0, GLOBAL_POSITION_INT: 2.0, LOCAL_POSITION_NED: 2.0,
-}
+# ArduCopter SITL's SERIAL0 (tcp:5760, the binary started without MAVProxy) sends only HEARTBEAT until a client
+# asks: its SR0_* stream rates are 0 (measured: tests/conformance/test_00_unasked_streams.py on the real SITL).
+# Every other stream is asked for (SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE), as a GCS does.  ODOMETRY:
+# DENIED (no visual odometry in that build).
+ARDUPILOT_STREAMS = {HEARTBEAT: 1.0}
+ARDUPILOT_DENIED = frozenset({ODOMETRY})
 
 CMD_NAV_RTL, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_DO_SET_MODE, CMD_ARM_DISARM = 20, 21, 22, 176, 400
 CMD_GET_HOME_POSITION, CMD_GET_MESSAGE_INTERVAL, CMD_SET_MESSAGE_INTERVAL, CMD_REQUEST_MESSAGE = 410, 510, 511, 512
@@ -99,7 +98,8 @@ class ArduPilotAutopilot(CoreAutopilot):
         self.nav = Navigator(vehicle, self._nav_config())
         self.vctl = VerticalController(self.nav.mass_kg, self.nav.gravity, self.nav.thrust_model,
                                        vel_p=self.params["PSC_VELZ_P"], thr_min=0.0)
-        self.intervals = MessageIntervals(self.telem, self.default_streams(), heartbeat_settable=True)
+        self.intervals = MessageIntervals(self.telem, self.default_streams(), heartbeat_settable=True,
+                                          denied=ARDUPILOT_DENIED)
         self.battery.capacity_mah = float(self.params["BATT_CAPACITY"])
         self._apply_curve()
         self.position_ready_s = float(position_ready_s)

@@ -44,19 +44,11 @@ DEFAULT_TARGETS = ("mock-px4", "mock-ardupilot")
 
 #: where the mock still differs from the real autopilot (docs/mock.md, "Conformance"): xfail, not hidden.
 #: (test name, target) -> reason; a test that starts passing is reported XPASS.
-KNOWN_MOCK_DIFFERENCES = {
-    ("test_default_streams", "mock-ardupilot"):
-        "mock differs: real ArduCopter sends no state streams on a fresh SERIAL0 link until asked; the mock's "
-        "ArduPilot personality streams them unasked",
-    ("test_odometry_on_request", "mock-ardupilot"):
-        "mock differs: real ArduCopter answers an ODOMETRY interval request DENIED; the mock streams ODOMETRY",
-}
-#: the parameters a known difference is limited to (the mock's ArduPilot personality streams these six unasked;
-#: ATTITUDE_QUATERNION, HIGHRES_IMU and ODOMETRY it does not send unasked, as the real ArduCopter)
-KNOWN_MOCK_DIFFERENCES_ONLY = {
-    ("test_default_streams", "mock-ardupilot"):
-        {"EXTENDED_SYS_STATE", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "LOCAL_POSITION_NED", "SYS_STATUS", "VFR_HUD"},
-}
+KNOWN_MOCK_DIFFERENCES: dict[tuple[str, str], str] = {}
+#: the parameters a known difference is limited to ((test name, target) -> parameter values)
+KNOWN_MOCK_DIFFERENCES_ONLY: dict[tuple[str, str], set] = {}
+# (emptied 2026-12-24: the mock's ArduPilot personality no longer streams unasked on its SERIAL0-like link and
+# answers an ODOMETRY interval request DENIED, as ArduCopter SITL does)
 
 
 def pytest_collection_modifyitems(config, items):
