@@ -26,6 +26,9 @@ class Target:
     started_at: float  # client monotonic time at which the autopilot was started
     notes: dict = field(default_factory=dict)
     server: object = None  # the MockServer for mock targets
+    #: what outlives this module's link: for a real autopilot (one boot per session) the session's facts
+    #: (ready_at: it has been ready to arm); for a mock target (one server per module) a fresh dict
+    session: dict = field(default_factory=dict)
 
     @property
     def px4(self) -> bool:
@@ -87,8 +90,8 @@ class Target:
         """Could arm now in the mode a companion computer uses: PX4's SYS_STATUS PREARM_CHECK health bit;
         ArduCopter's "EKF3 IMU0 is using GPS" (GUIDED needs the position; its pre-arm bit follows the
         current mode's checks, not GUIDED's)."""
-        if self.ardupilot:
-            return any("using GPS" in t for t in self.link.statustexts())
+        if self.ardupilot:  # said once: a later link (the next module's) never hears it, the session remembers
+            return self.session.get("ready_at") is not None or any("using GPS" in t for t in self.link.statustexts())
         s = self.link.wait("SYS_STATUS", 3.0, cond=self.link.from_vehicle)
         return s is not None and bool(s.onboard_control_sensors_health & PREARM_BIT)
 
@@ -97,10 +100,14 @@ class Target:
         needs it)."""
         if self.notes.get("ready_at") is not None:
             return
+        if self.session.get("ready_at") is not None:  # booted earlier in the session (another module's link)
+            self.notes["ready_at"] = self.session["ready_at"]
+            self.notes["ground_z"] = float(self.local().z)
+            return
         deadline = max(self.started_at + READY_TIMEOUT_S[self.kind], time.monotonic() + 3.0)
         while time.monotonic() < deadline:
             if self.ready():
-                self.notes["ready_at"] = self.since_start()
+                self.notes["ready_at"] = self.session["ready_at"] = self.since_start()
                 self.notes["ground_z"] = float(self.local().z)  # heights are measured from here
                 return
             time.sleep(0.5)

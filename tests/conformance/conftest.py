@@ -90,6 +90,10 @@ def _mock_target(name: str, personality: str):
     return Target(name, "mock", personality, link, started, server=server)
 
 
+#: the session's facts about each real autopilot (booted once per session; each module opens its own link)
+_REAL_SESSION: dict[str, dict] = {}
+
+
 @pytest.fixture(scope="module", params=_params())
 def target(request):
     name = request.param
@@ -99,7 +103,8 @@ def target(request):
     else:
         sitl = request.getfixturevalue("real_px4" if ap == "px4" else "real_arducopter")
         url = sitl.url.replace("://", ":")
-        t = Target(name, "real", "px4" if ap == "px4" else "ardupilot", _connect(url), sitl.started_at)
+        t = Target(name, "real", "px4" if ap == "px4" else "ardupilot", _connect(url), sitl.started_at,
+                   session=_REAL_SESSION.setdefault(name, {}))
         t.notes["sitl"] = sitl
     try:
         hb = t.link.heartbeat(timeout=30.0)

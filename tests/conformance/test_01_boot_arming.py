@@ -27,3 +27,7 @@ def test_arm_refused_before_position_estimate(boot):
     assert texts, "no STATUSTEXT explains the refusal"
     if boot.ardupilot:
         assert any(t.startswith(("PreArm:", "Arm:")) for t in texts), texts
+        # back to the boot mode (STABILIZE): later modules read the mode the autopilot boots in
+        ack = boot.set_mode("stabilize")
+        assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+        assert boot.wait_mode(0, 3.0), "did not return to STABILIZE"

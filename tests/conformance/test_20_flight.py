@@ -51,7 +51,9 @@ def test_takeoff_and_land_commands(vehicle):
     assert t.land_and_disarm(40.0), "did not land and disarm within 40 s"
     if t.px4:  # PX4 returns to the last mode that allows arming once disarmed (Commander UserModeIntention)
         assert t.wait_mode(t.mode_value("hold"), 3.0), f"after the landing: {hex(t.custom_mode())}"
-    assert t.height() < 0.3
+    # on the ground by the autopilot's own landing detector (the real EKF's z after a landing is metres off the
+    # z it had before the take-off: real PX4 0.55 m in one run, test_30 has -0.25 and +1.46 m)
+    assert t.landed_state() == mav.MAV_LANDED_STATE_ON_GROUND, t.landed_state()
 
 
 def _phase(results, name, ok, detail):
