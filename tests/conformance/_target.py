@@ -91,9 +91,25 @@ class Target:
         ArduCopter's "EKF3 IMU0 is using GPS" (GUIDED needs the position; its pre-arm bit follows the
         current mode's checks, not GUIDED's)."""
         if self.ardupilot:  # said once: a later link (the next module's) never hears it, the session remembers
-            return self.session.get("ready_at") is not None or any("using GPS" in t for t in self.link.statustexts())
+            self.remember_gps()
+            return self.session.get("ready_at") is not None
         s = self.link.wait("SYS_STATUS", 3.0, cond=self.link.from_vehicle)
         return s is not None and bool(s.onboard_control_sensors_health & PREARM_BIT)
+
+    def remember_gps(self) -> None:
+        """ArduCopter says "EKF3 IMU0 is using GPS" once, on the links open then: remember it for the session
+        (called by ready() and when the module's link closes).  A link opened after it (the PX4 tests of a
+        module run while ArduCopter's link is closed) reads what follows from it instead: a HOME_POSITION (ArduCopter
+        sets home once the EKF has an absolute position, and sends none before) and a 3D GPS fix."""
+        if not self.ardupilot or self.session.get("ready_at") is not None:
+            return
+        heard = any("using GPS" in t for t in self.link.statustexts())
+        if not heard:
+            home = self.link.messages("HOME_POSITION", cond=self.link.from_vehicle)
+            gps = self.link.messages("GPS_RAW_INT", cond=self.link.from_vehicle)
+            heard = bool(home and gps and home[-1].latitude != 0 and gps[-1].fix_type >= 3)
+        if heard:
+            self.session["ready_at"] = self.since_start()
 
     def wait_ready(self) -> None:
         """Block until the vehicle can arm (the boot wait: spent once per target, by the first test that

@@ -111,6 +111,7 @@ def target(request):
         assert hb is not None, f"{name}: no autopilot HEARTBEAT within 30 s on {t.link.url}"
         yield t
     finally:
+        t.remember_gps()
         t.link.close()
         if t.server is not None:
             t.server.stop()
