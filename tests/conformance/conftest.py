@@ -38,8 +38,8 @@ ALL_TARGETS = ("mock-px4", "mock-ardupilot", "real-px4", "real-arducopter")
 
 
 #: the targets run by default: the mock's two personalities.  The real autopilots are opt-in
-#: (OFFBOARD_CONFORMANCE_TARGETS=real-px4,real-arducopter): they cost ~6 + 3 minutes of boots and flights, and
-#: ArduCopter's SERIAL0 serves one TCP client at a time, which the session's real-autopilot tier needs.
+#: (OFFBOARD_CONFORMANCE_TARGETS=real-px4,real-arducopter): 484 s for both, boots included (2026-12-24), on top
+#: of a suite of ~960 s with the real-autopilot tier: over the 20-minute CI budget (docs/mock.md).
 DEFAULT_TARGETS = ("mock-px4", "mock-ardupilot")
 
 #: where the mock still differs from the real autopilot (docs/mock.md, "Conformance"): xfail, not hidden.
