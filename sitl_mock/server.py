@@ -1136,19 +1136,15 @@ class MockServer:
         log.info("starting: warming up the numeric kernels, then opening the links (Ctrl-C stops it)")
         try:
             asyncio.run(self.serve())
-        except _StartInterrupted as e:
-            self._close_links()
-            return 128 + e.signum
-        except KeyboardInterrupt:
-            pass
-        except BaseException:
-            # the signal's exception, raised in the middle of the warm-up, can make the code it interrupted
-            # fail in its own clean-up (numba, stopped mid-compile: "no compiled object yet"), and that error
-            # replaces it: the signal still decides the exit
-            if not start_signal:
+        except BaseException as e:
+            # a start-up signal decides the exit, also when its exception, raised in the middle of the warm-up,
+            # made the code it interrupted fail in its own clean-up (numba stopped mid-compile: "no compiled
+            # object yet") and that error replaced it
+            if start_signal:
+                self._close_links()
+                return 128 + start_signal[0]
+            if not isinstance(e, KeyboardInterrupt):
                 raise
-            self._close_links()
-            return 128 + start_signal[0]
         finally:
             for sig, h in old.items():
                 signal.signal(sig, h)
@@ -1164,11 +1160,7 @@ class MockServer:
 
 
 class _StartInterrupted(KeyboardInterrupt):
-    """SIGINT / SIGTERM while the server was still starting (MockServer.run)."""
-
-    def __init__(self, signum: int):
-        super().__init__(signum)
-        self.signum = int(signum)
+    """SIGINT / SIGTERM while the server was still starting (MockServer.run; the signal number is its arg)."""
 
 
 def _resolve(fut: asyncio.Future, value) -> None:

@@ -443,12 +443,10 @@ async def fly_async(opts: FlyOptions, *, out=sys.stdout, mock=None) -> FlightRes
     signals.install()
     try:
         return await _fly(opts, out, mock, t_start, signals)
-    except StartupInterrupted:
-        raise
     except BaseException as exc:
         # the start-up signal's exception can make the code it interrupted fail in its own clean-up (numba
         # stopped mid-compile), and that error replaces it: the signal still decides what happened
-        if signals.received is None:
+        if signals.received is None or isinstance(exc, StartupInterrupted):
             raise
         raise StartupInterrupted(signals.received) from exc
     finally:

@@ -269,14 +269,7 @@ class FlightSequence:
         self._enter("configure")
         v, p = self.vehicle, self.vehicle.profile
         rate = self.loop.rate_hz
-        for mid in p.state_streams:
-            try:
-                res = await v.set_message_interval(mid, rate)
-            except LinkTimeout:
-                res = None
-            if res != ACCEPTED:
-                self.say(f"warning: SET_MESSAGE_INTERVAL({mid}, {rate:g} Hz) -> "
-                         f"{'no answer' if res is None else v.result_name(res)}")
+        await self._ask_state_streams(rate)
         # one state source: in lockstep the others would make the mock wait for answers we owe; in real time
         # they only cost parsing (the rates are per link: nobody else listens to ours)
         for mid in p.other_state_streams:
@@ -359,35 +352,38 @@ class FlightSequence:
         need = min(self.opt.min_state_hz, asked)
         names = v.assembler.source or " + ".join(str(m) for m in p.state_streams)
         t0, n0 = self._rate_mark if self._rate_mark is not None else (self.loop.now(), v.state_batches)
-        hz = 0.0
         for attempt in range(1, self.opt.state_rate_tries + 1):
             left = t0 + self.opt.state_rate_window_s - self.loop.now()
             if left > 0:
                 await self._sleep(left)
             dt = self.loop.now() - t0
-            hz = (v.state_batches - n0) / dt if dt > 0 else 0.0
+            hz = self.state_rate_hz = (v.state_batches - n0) / dt if dt > 0 else 0.0
             if hz >= need:
-                self.state_rate_hz = hz
                 self.say(f"state at {hz:.0f} Hz ({asked:g} Hz asked, over {dt:.1f} s)")
                 return
-            self.state_rate_hz = hz
             if attempt == self.opt.state_rate_tries:
                 break
             self.say(f"warning: the state ({names}) arrives at {hz:.0f} Hz, {asked:g} Hz asked and at least "
                      f"{need:g} Hz needed: asking again ({attempt}/{self.opt.state_rate_tries - 1})")
-            for mid in p.state_streams:
-                try:
-                    res = await v.set_message_interval(mid, asked)
-                except LinkTimeout:
-                    res = None
-                if res != ACCEPTED:
-                    self.say(f"warning: SET_MESSAGE_INTERVAL({mid}, {asked:g} Hz) -> "
-                             f"{'no answer' if res is None else v.result_name(res)}")
+            await self._ask_state_streams(asked)
             await self._sleep(0.1)  # the new interval takes effect, then a fresh measurement
             t0, n0 = self.loop.now(), v.state_batches
-        raise SequenceError(f"the state ({names}) arrives at {hz:.0f} Hz after asking {self.opt.state_rate_tries} "
+        raise SequenceError(f"the state ({names}) arrives at {self.state_rate_hz:.0f} Hz after asking {self.opt.state_rate_tries} "
                             f"times for {asked:g} Hz; the controller needs at least {need:g} Hz (a link whose data "
                             "rate caps the streams? PX4: MAV_<n>_RATE; ArduPilot: SERIALn_BAUD)")
+
+    async def _ask_state_streams(self, rate_hz: float) -> None:
+        """SET_MESSAGE_INTERVAL for each of the profile's state streams; a refusal or silence is said, not raised
+        (the state rate check before take-off decides)."""
+        v = self.vehicle
+        for mid in v.profile.state_streams:
+            try:
+                res = await v.set_message_interval(mid, rate_hz)
+            except LinkTimeout:
+                res = None
+            if res != ACCEPTED:
+                self.say(f"warning: SET_MESSAGE_INTERVAL({mid}, {rate_hz:g} Hz) -> "
+                         f"{'no answer' if res is None else v.result_name(res)}")
 
     @property
     def _baseline(self):
