@@ -3,8 +3,12 @@
 Definitions (also in README.md, "Reading the results"):
 - settling_time_s: first time after which |e| stays <= 0.05 m to the end of the run (null if never).
 - max_error_after_settle_m: max |e| from SETTLE_DWELL_S after the settling time to the end (null if never
-  settled, or settled less than SETTLE_DWELL_S before the end: there is no steady state to measure).  The dwell skips the tail of the transient through the band: without it the number would be
-  0.05 m by construction, whatever the steady-state error.
+  settled, or settled less than SETTLE_DWELL_S before the end: there is no steady state to measure).  It is at
+  most 0.05 m by definition (an excursion out of the band moves the settling time after it): it tells how
+  close to the band the steady state runs, not how far it strays.
+- settling_time_by_band_s: the settling time for each band of CLAIM_BANDS_M ({"0.05": s, "0.1": s, "0.15": s}).
+  A claim "max error after settling <= B" holds when the band-B settling time exists and leaves a steady state
+  to hold it over (``settled_within``: by half the run): then |e| <= B from there to the end.
 - rmse_last_half_m: RMS of |e| over the second half of the run.
 - error_at_s: |e| at 5, 10 and 20 s (null beyond the run).
 - thrust_n / torque_nm: max, min and RMS over the last 10 s (torque per axis, as applied to the vehicle).
@@ -19,6 +23,9 @@ import numpy as np
 
 SETTLE_BAND_M = 0.05
 SETTLE_DWELL_S = 1.0
+#: the bands of the settling times reported per band [m]: the standard 0.05 m and the looser bounds the
+#: real-autopilot claims use (docs/real_autopilots.md: 0.10 m on PX4 SIH, 0.15 m with SIH_MASS 1.6 kg)
+CLAIM_BANDS_M = (0.05, 0.10, 0.15)
 
 
 def settling_time(t: np.ndarray, err: np.ndarray, band: float = SETTLE_BAND_M) -> float | None:
@@ -31,6 +38,18 @@ def settling_time(t: np.ndarray, err: np.ndarray, band: float = SETTLE_BAND_M) -
     if last + 1 >= len(t):
         return None
     return float(t[last + 1])
+
+
+def band_key(band: float) -> str:
+    """The key of ``band`` [m] in settling_time_by_band_s ("0.05", "0.1", "0.15")."""
+    return f"{band:g}"
+
+
+def settled_within(m: dict, band: float, duration_s: float) -> bool:
+    """The claim "max error after settling <= band" [m] for a metrics dict of a run of ``duration_s`` [s]: |e|
+    entered the band and stayed in it to the end, from a time in the first half of the run."""
+    ts = (m.get("settling_time_by_band_s") or {}).get(band_key(band))
+    return ts is not None and ts <= 0.5 * duration_s
 
 
 def _f(x) -> float | None:
@@ -70,6 +89,7 @@ def tracking_metrics(t: np.ndarray, err: np.ndarray, thrust: np.ndarray, torque:
     return {
         "settling_time_s": ts,
         "max_error_after_settle_m": after,
+        "settling_time_by_band_s": {band_key(b): settling_time(t, err, b) for b in CLAIM_BANDS_M},
         "rmse_last_half_m": rmse,
         "error_at_s": at,
         "thrust_n": {

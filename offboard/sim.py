@@ -207,6 +207,7 @@ def simulate(sc: Scenario) -> SimResult:
     if failure is not None:
         m["settling_time_s"] = None
         m["max_error_after_settle_m"] = None
+        m["settling_time_by_band_s"] = dict.fromkeys(m["settling_time_by_band_s"])
     metrics = {
         "ok": failure is None,
         "failure": failure,

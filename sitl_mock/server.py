@@ -6,7 +6,7 @@ everything with a socket or a clock:
 Links (``LinkSpec``).  By default PX4 SITL's two UDP links (``px4-rc.mavlink``):
 
 =========  ===============================  ===============================================================
-link       listens on (0.0.0.0)             sends to
+link       listens on (127.0.0.1)           sends to
 =========  ===============================  ===============================================================
 offboard   14580 + N                        127.0.0.1:14540 + N (14549 for N > 9), the MAVSDK / API port
 gcs        18570 + N                        127.0.0.1:14550 (not shifted, as PX4: QGC sees every instance)
@@ -188,14 +188,15 @@ def _hostport(s: str, url: str, default_host: str | None = None, need_host: bool
 
 
 def px4_default_links(instance: int = 0) -> list[LinkSpec]:
-    """PX4 SITL's offboard (API) and GCS links for ``px4 -i instance`` (px4-rc.mavlink)."""
+    """PX4 SITL's offboard (API) and GCS links for ``px4 -i instance`` (px4-rc.mavlink), on loopback (PX4 SITL
+    binds every interface; the mock is a local test vehicle: ``--link udp://0.0.0.0:14580@HOST:14540`` exposes it)."""
     n = int(instance)
     if n < 0:
         raise ValueError(f"instance must be >= 0, got {instance}")
     api_remote = 14540 + n if n <= 9 else 14549
     return [
-        LinkSpec("offboard", ("0.0.0.0", 14580 + n), ("127.0.0.1", api_remote), True, "px4 offboard", "onboard"),
-        LinkSpec("gcs", ("0.0.0.0", 18570 + n), ("127.0.0.1", 14550), True, "px4 gcs", "normal"),
+        LinkSpec("offboard", ("127.0.0.1", 14580 + n), ("127.0.0.1", api_remote), True, "px4 offboard", "onboard"),
+        LinkSpec("gcs", ("127.0.0.1", 18570 + n), ("127.0.0.1", 14550), True, "px4 gcs", "normal"),
     ]
 
 

@@ -46,15 +46,38 @@ def real_arducopter():
     yield from _session_sitl("arducopter")
 
 
+#: the xdist group (pytest -n 2 --dist loadgroup, pyproject's addopts) of every test that talks to a real
+#: autopilot or binds a port a real autopilot uses: one worker runs them all, in this order, so the real
+#: autopilots never meet each other or the mock on a port, and each boot serves its tests in turn.
+AUTOPILOT_GROUP = "autopilots"
+
+
 def pytest_collection_modifyitems(config, items):
     """Every test that talks to a real autopilot runs after all the others, in its collected order: the session's
     real PX4 / ArduCopter then never sit on ports (PX4's GCS link sends to 14550 whatever the instance) while
     the mock's port tests run, and each boot is spent once.  Tests using real_px4 / real_arducopter are marked
-    real_sitl here, so ``-m "not real_sitl"`` deselects the whole tier."""
+    real_sitl here, so ``-m "not real_sitl"`` deselects the whole tier.  Under xdist, those and the tests marked
+    fixed_ports (PX4 SITL's default ports) share one worker (AUTOPILOT_GROUP); the rest run beside them."""
     real, other = [], []
     for item in items:
         fixtures = getattr(item, "fixturenames", ())
         if "real_px4" in fixtures or "real_arducopter" in fixtures:
             item.add_marker(pytest.mark.real_sitl)
+        if item.get_closest_marker("real_sitl") or item.get_closest_marker("fixed_ports"):
+            item.add_marker(pytest.mark.xdist_group(AUTOPILOT_GROUP))
         (real if item.get_closest_marker("real_sitl") else other).append(item)
     items[:] = other + real
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Print the text tests left under user_properties "summary" (the real-autopilot tier's figures side by
+    side): a worker's own output never reaches the terminal under xdist, a report's properties do."""
+    texts = []
+    for reports in terminalreporter.stats.values():
+        for rep in reports:
+            if getattr(rep, "when", None) == "call":
+                texts += [v for k, v in getattr(rep, "user_properties", ()) if k == "summary"]
+    if texts:
+        terminalreporter.section("figures")
+        for text in texts:
+            terminalreporter.write_line(text)

@@ -21,9 +21,9 @@ so the app waits for the estimate):
 
 A flight named twice is flown twice (an A/B on one boot: ``--flights default,gdrag2.78,default,gdrag2.78``);
 the second is reported as ``<flight>#2``.  Writes DIR/<flight>/ (the run folders) and DIR/figures.json; prints
-one table.  The issue's targets: max error
-after settling <= 0.10 m (0.15 m for sih1.6), RMS over the last half <= 0.05 m, heading error p95 <= 0.1 rad,
-rate limit active <= 5 %, m-hat near 1.6 kg on sih1.6.
+one table with a "targets met" row (``missed_targets``).  The issue's targets: max error after settling <= 0.10
+m, RMS over the last half <= 0.05 m, heading error p95 <= 0.1 rad, rate limit active <= 5 %; on sih1.6: m-hat
+near 1.6 kg (within 10 %) and max error after settling <= 0.15 m.
 """
 
 from __future__ import annotations
@@ -39,13 +39,35 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from real_sitl import RealSITL, skip_reason  # noqa: E402
 
+from offboard.metrics import settled_within
 from offboard.runtime.app import FlyOptions, fly  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRST_FLIGHT = str(ROOT / "configs/missions/first_flight.yaml")
 FLIGHTS = ("default", "mass0.8", "sih1.6", "tau0", "sih_yaml", "mock_sih_yaml")
-FIGURES = ("rmse_last_half_m", "max_error_after_settle_m", "settling_time_s", "heading_error_p95_rad",
-           "rate_limit_active_fraction", "mass_estimate")
+FIGURES = ("rmse_last_half_m", "max_error_after_settle_m", "settling_time_s", "settled_0.1_m_at_s",
+           "settled_0.15_m_at_s", "heading_error_p95_rad", "rate_limit_active_fraction", "mass_estimate")
+
+
+def missed_targets(kind: str, m: dict, mission_s: float) -> list[str]:
+    """Issue 10's PX4 SIH targets this flight misses (empty: all met).  sih1.6: m-hat within 10 % of 1.6 kg and
+    max error after settling <= 0.15 m; every other flight: max error after settling <= 0.10 m, RMS over the
+    last half <= 0.05 m, heading error p95 <= 0.1 rad, rate limit active <= 5 %.  "Max error after settling
+    <= B" is offboard.metrics.settled_within: |e| inside B from a time in the mission's first half to its end."""
+    out = []
+    band = 0.15 if kind == "sih1.6" else 0.10
+    if not settled_within(m, band, mission_s):
+        out.append(f"not settled within {band:g} m by mid-mission")
+    if kind == "sih1.6":
+        mh = m.get("mass_estimate")
+        if mh is None or abs(mh - 1.6) > 0.16:
+            out.append(f"m-hat {mh} kg")
+        return out
+    for k, lim in (("rmse_last_half_m", 0.05), ("heading_error_p95_rad", 0.1), ("rate_limit_active_fraction", 0.05)):
+        v = m.get(k)
+        if v is None or not v <= lim:
+            out.append(f"{k} {v} > {lim}")
+    return out
 
 
 def set_px4_param(url: str, name: str, value: float, timeout_s: float = 20.0) -> float:
@@ -117,7 +139,11 @@ def fly_one(kind: str, url: str, run_dir: Path) -> dict:
             print(f"SIH_MASS -> {set_px4_param(url, 'SIH_MASS', 1.0):g} kg", flush=True)
     m = res.metrics
     f = m.get("fly", {})
-    return {**{k: m.get(k) for k in FIGURES}, "ok": m.get("ok"), "outcome": f.get("outcome"),
+    by_band = m.get("settling_time_by_band_s") or {}
+    m["settled_0.1_m_at_s"], m["settled_0.15_m_at_s"] = by_band.get("0.1"), by_band.get("0.15")
+    mission_s = {s["segment"]: s["duration_s"] for s in f.get("plan", [])}.get("mission", 0.0)
+    return {**{k: m.get(k) for k in FIGURES}, "missed_targets": missed_targets(kind, m, mission_s),
+            "ok": m.get("ok"), "outcome": f.get("outcome"),
             "handed_back_to": f.get("handed_back_to"), "final_armed": f.get("final_armed"),
             "max_error_mission_m": f.get("max_error_mission_m"), "run_dir": str(run_dir)}
 
@@ -158,6 +184,11 @@ def main(argv=None) -> int:
             v = r.get(f)
             cells.append("n/a" if v is None else (f"{v:.4f}" if isinstance(v, float) else str(v)))
         print(f"{f:<28}" + "".join(f"{c:>{w}}" for c in cells))
+    print(f"{'targets met':<28}" + "".join(f"{'n/a' if 'missed_targets' not in r else str(not r['missed_targets']):>{w}}"
+                                           for r in results.values()))
+    for name, r in results.items():
+        if r.get("missed_targets"):
+            print(f"  {name} missed: {'; '.join(r['missed_targets'])}")
     return 0
 
 

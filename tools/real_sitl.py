@@ -118,6 +118,8 @@ class RealSITL:
         self.run_dir = Path(run_dir) if run_dir else Path(tempfile.mkdtemp(prefix=f"{kind}-run-"))
         self.pid: int | None = None
         self.started_at: float | None = None
+        #: a client has talked to this boot (its state is no longer a fresh boot's); see restart()
+        self.used = False
 
     @property
     def url(self) -> str:
@@ -140,6 +142,15 @@ class RealSITL:
         self.pid = int(out.stdout.strip().splitlines()[-1])
         self.started_at = time.monotonic()
         return self
+
+    def restart(self) -> RealSITL:
+        """Stop and start again from stock parameters, in a fresh run folder when it owns its folder: a fresh
+        boot for a test that must start right after the autopilot does (the estimate not yet valid)."""
+        self.stop()
+        if self._own_dir:
+            self.run_dir = Path(tempfile.mkdtemp(prefix=f"{self.kind}-run-"))
+        self.used = False
+        return self.start()
 
     def alive(self) -> bool:
         if self.pid is None:

@@ -38,7 +38,7 @@ from offboard.control.registry import make_controller
 from offboard.link.profiles import PROFILES
 from offboard.link.vehicle import MavlinkVehicle, rtt_summary
 from offboard.control.autopilot_position import BASELINES, make_baseline
-from offboard.metrics import heading_error_p95, tracking_metrics, verdict
+from offboard.metrics import CLAIM_BANDS_M, band_key, heading_error_p95, tracking_metrics, verdict
 from offboard.report.meta import setup_meta
 from offboard.runtime import loop as L
 from offboard.runtime.loop import ControlLoop
@@ -753,8 +753,9 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
         full = seg.duration
         flown = float(tm[-1]) + 1.0 / loop.rate_hz
         m = tracking_metrics(tm, err, flog["thrust_n"][sel], np.full((len(tm), 3), np.nan), min(full, flown))
-        if flown < full - 2.0 / loop.rate_hz:
-            m["max_error_after_settle_m"] = None if not ok else m["max_error_after_settle_m"]
+        if flown < full - 2.0 / loop.rate_hz and not ok:  # cut short by a failure: no steady state to judge
+            m["max_error_after_settle_m"] = None
+            m["settling_time_by_band_s"] = dict.fromkeys(m["settling_time_by_band_s"])
         m_hat = float(flog["m_hat"][sel][-1])
         i_hat = [float(x) for x in flog["I_hat"][sel][-1]]
         flags = flog["flags"][sel]
@@ -763,7 +764,8 @@ def flight_metrics(sc, mission, seq: FlightSequence, loop: ControlLoop, vehicle,
         m["heading_error_p95_rad"] = heading_error_p95(flog["q"][sel], flog["yaw_ref"][sel])
         m["rate_limit_active_fraction"] = satfrac["rate"]
     else:
-        m = {"settling_time_s": None, "max_error_after_settle_m": None, "rmse_last_half_m": None,
+        m = {"settling_time_s": None, "max_error_after_settle_m": None,
+             "settling_time_by_band_s": {band_key(b): None for b in CLAIM_BANDS_M}, "rmse_last_half_m": None,
              "error_at_s": {"5": None, "10": None, "20": None}, "thrust_n": None, "torque_nm": None}
         m_hat, i_hat, satfrac, max_e, flown = None, None, None, None, 0.0
         m["heading_error_p95_rad"] = m["rate_limit_active_fraction"] = None

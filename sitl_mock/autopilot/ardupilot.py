@@ -51,7 +51,7 @@ OPT_THRUST_AS_THRUST = 8  # GUID_OPTIONS bit 3
 ARDUPILOT_HOME = (-35.363261, 149.165230, 584.0)  # ArduPilot SITL's default location (CMAC)
 
 # ArduCopter SITL's SERIAL0 (tcp:5760, the binary started without MAVProxy) sends only HEARTBEAT until a client
-# asks: its SR0_* stream rates are 0 (measured: tests/conformance/test_00_unasked_streams.py on the real SITL).
+# asks: its SR0_* stream rates are 0 (measured: tests/conformance/test_01_unasked_streams.py on the real SITL).
 # Every other stream is asked for (SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE), as a GCS does.  ODOMETRY:
 # DENIED (no visual odometry in that build).
 ARDUPILOT_STREAMS = {HEARTBEAT: 1.0}

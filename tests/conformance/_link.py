@@ -72,6 +72,8 @@ class Link:
         self._cv = threading.Condition()
         self._send_lock = threading.Lock()
         self.sent = 0  # messages sent other than our own GCS HEARTBEAT (commands, setpoints, parameters)
+        self.sent_at = 0.0  # client monotonic time of the last of them [s]
+        self.opened_at = time.monotonic()
         self._stop = threading.Event()
         self._stream = None  # (factory, period)
         self._stream_lock = threading.Lock()
@@ -144,6 +146,7 @@ class Link:
             self.conn.mav.send(msg)
             if msg.get_msgId() != mav.MAVLINK_MSG_ID_HEARTBEAT:
                 self.sent += 1
+                self.sent_at = time.monotonic()
 
     # ---- reception -------------------------------------------------------------------------------------
     def mark(self) -> int:
@@ -190,6 +193,15 @@ class Link:
 
     def from_vehicle(self, m) -> bool:
         return m.get_srcSystem() == self.target_system and m.get_srcComponent() == self.target_component
+
+    def latest(self, msg_type: str, cond=None) -> Rx | None:
+        """The newest message of msg_type received so far meeting cond, with its arrival time (None if none)."""
+        with self._cv:
+            snapshot = list(self._rx)
+        for r in reversed(snapshot):
+            if r.msg.get_type() == msg_type and (cond is None or cond(r.msg)):
+                return r
+        return None
 
     def heartbeat(self, timeout: float = 3.0, since: int | None = None):
         return self.wait("HEARTBEAT", timeout, cond=self.from_vehicle, since=since)

@@ -66,6 +66,18 @@ class Target:
     def armed(self) -> bool:
         return bool(self.hb().base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
 
+    #: a HEARTBEAT tells the state after a command if it arrived this long after the command was sent [s]
+    HB_AFTER_SEND_S = 0.3
+
+    def armed_now(self) -> bool:
+        """armed(), without waiting for the next HEARTBEAT when the newest one already tells the state after
+        everything this link sent: it arrived HB_AFTER_SEND_S or more after the last message sent, and within
+        the last 1.2 s (HEARTBEAT is 1 Hz).  Saves ~1 s per test teardown."""
+        r = self.link.latest("HEARTBEAT", cond=self.link.from_vehicle)
+        if r is not None and r.t >= self.link.sent_at + self.HB_AFTER_SEND_S and time.monotonic() - r.t < 1.2:
+            return bool(r.msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+        return self.armed()
+
     def custom_mode(self) -> int:
         return int(self.hb().custom_mode)
 
@@ -196,7 +208,7 @@ class Target:
         """Leave the vehicle on the ground and disarmed for the next test, however this one ended."""
         self.link.stop_stream()
         try:
-            if self.armed():
+            if self.armed_now():
                 if not self.land_and_disarm():
                     self.disarm(force=True)
                     self.wait_armed(False, 5.0)

@@ -9,8 +9,7 @@ Every test takes the fixture ``target`` and runs once per target:
                                   $OFFBOARD_SITL_INSTANCE
 
 Choose targets with ``-k mock``, ``-k real-px4``, ``-m "not real_sitl"``, or
-``OFFBOARD_CONFORMANCE_TARGETS=mock-px4,real-px4`` (comma list; default: the two mock targets, see
-DEFAULT_TARGETS).
+``OFFBOARD_CONFORMANCE_TARGETS=mock-px4,real-px4`` (comma list; default: all four, see DEFAULT_TARGETS).
 
 ``target`` is module-scoped: a mock target (a real-time MockServer in a thread of the test process) must not
 outlive its module -- two of them left running starve every later test of the GIL.  The real autopilots boot once
@@ -37,10 +36,9 @@ from _target import Target  # noqa: E402
 ALL_TARGETS = ("mock-px4", "mock-ardupilot", "real-px4", "real-arducopter")
 
 
-#: the targets run by default: the mock's two personalities.  The real autopilots are opt-in
-#: (OFFBOARD_CONFORMANCE_TARGETS=real-px4,real-arducopter): 484 s for both, boots included (2026-12-24), on top
-#: of a suite of ~960 s with the real-autopilot tier: over the 20-minute CI budget (docs/mock.md).
-DEFAULT_TARGETS = ("mock-px4", "mock-ardupilot")
+#: the targets run by default: all four.  The real ones skip, with the reason, where ../shared/sitl (or
+#: $OFFBOARD_SITL_DIR) is absent, as the real-autopilot tier does; .ci/run makes that skip a failure.
+DEFAULT_TARGETS = ALL_TARGETS
 
 #: where the mock still differs from the real autopilot (docs/mock.md, "Conformance"): xfail, not hidden.
 #: (test name, target) -> reason; a test that starts passing is reported XPASS.
@@ -102,6 +100,7 @@ def target(request):
         t = _mock_target(name, "px4" if ap == "px4" else "ardupilot")
     else:
         sitl = request.getfixturevalue("real_px4" if ap == "px4" else "real_arducopter")
+        sitl.used = True
         url = sitl.url.replace("://", ":")
         t = Target(name, "real", "px4" if ap == "px4" else "ardupilot", _connect(url), sitl.started_at,
                    session=_REAL_SESSION.setdefault(name, {}))
@@ -124,6 +123,25 @@ def vehicle(target):
     target.wait_ready()
     target.make_safe_unless_untouched()
     target.wait_armable(15.0)  # tests that arm report the refusal's STATUSTEXT if it is still not armable
+    yield target
+    target.make_safe()
+
+
+@pytest.fixture
+def on_ground(target):
+    """The target booted (ready to arm once) and disarmed on the ground, for tests that read its state without
+    arming (no wait_armable: real PX4 reports a health failure for up to ~15 s after a landing)."""
+    target.request_streams()
+    target.wait_ready()
+    target.make_safe_unless_untouched()
+    yield target
+    target.make_safe()
+
+
+@pytest.fixture
+def unasked(target):
+    """The target as it is, possibly still booting, with no stream requested (test_01 reads the autopilot's
+    defaults after it); left disarmed after the test."""
     yield target
     target.make_safe()
 

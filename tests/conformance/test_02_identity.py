@@ -36,11 +36,10 @@ def test_heartbeat_identity(boot):
 
 def test_heartbeat_rate_1hz(boot):
     """HEARTBEAT at 1 Hz: MAVSDK and QGC drop a vehicle after ~3 s of silence."""
-    m0 = boot.link.mark()
-    boot.link.wait("HEARTBEAT", 10.0, since=m0,
-                   cond=lambda m: boot.link.from_vehicle(m) and len(
-                       boot.link.messages("HEARTBEAT", m0, cond=boot.link.from_vehicle)) >= 5)
-    ts = [r.t for r in boot.link.timed("HEARTBEAT", m0, cond=boot.link.from_vehicle)]
+    link = boot.link  # every HEARTBEAT since the module's link opened (the earlier tests' wait counts too)
+    link.wait("HEARTBEAT", 10.0, since=0,
+              cond=lambda m: link.from_vehicle(m) and len(link.messages("HEARTBEAT", 0, cond=link.from_vehicle)) >= 5)
+    ts = [r.t for r in link.timed("HEARTBEAT", 0, cond=link.from_vehicle)]
     assert len(ts) >= 5
     gaps = [b - a for a, b in zip(ts, ts[1:])]
     mean = (ts[-1] - ts[0]) / (len(ts) - 1)

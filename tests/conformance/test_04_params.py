@@ -81,15 +81,19 @@ def test_request_list(boot):
     m0 = boot.link.mark()
     boot.link.send(mav.MAVLink_param_request_list_message(boot.link.target_system, boot.link.target_component))
     time.sleep(3.0)
-    # (PX4 also sends its _HASH_CHECK pseudo-parameter, index -1 / 65535: not a parameter)
-    pvs = boot.link.messages("PARAM_VALUE", m0, cond=lambda m: boot.link.from_vehicle(m)
-                             and _pid(m) != "_HASH_CHECK")
+    # Index 65535 (-1) is a PARAM_VALUE outside the list (MAVLink parameter protocol): PX4's _HASH_CHECK
+    # pseudo-parameter, and a value an autopilot announces because it changed (real ArduCopter, in its boot
+    # phase, while the list streamed: one, in the 2026-12-24 CI run)
+    everything = boot.link.messages("PARAM_VALUE", m0, cond=boot.link.from_vehicle)
+    pvs = [p for p in everything if p.param_index != 65535]
+    announced = [p for p in everything if p.param_index == 65535]
+    assert all(_pid(p) for p in announced), "a PARAM_VALUE outside the list without a name"
     assert len(pvs) >= min(100, pvs[0].param_count if pvs else 1), f"{len(pvs)} PARAM_VALUE in 3 s"
     counts = {p.param_count for p in pvs}
     assert len(counts) == 1
     n = counts.pop()
     idx = [p.param_index for p in pvs]
-    assert all(0 <= i < n for i in idx)
+    assert all(0 <= i < n for i in idx), sorted({i for i in idx if not 0 <= i < n})
     assert len(set(idx)) >= 0.95 * len(idx)
     assert len({_pid(p) for p in pvs}) >= 0.95 * len(pvs)
     time.sleep(2.0)  # let the rest of the list drain before the next test

@@ -220,12 +220,12 @@ def test_setpoint_types_and_limits(vehicle):
     assert not bad, f"{t.name}: " + "; ".join(bad) + f"  (all: {results})"
 
 
-def test_arming_statustext_on_refusal(vehicle):
+def test_arming_statustext_on_refusal(target, request):
     """A refused arm says why: arming in PX4 OFFBOARD without setpoints / ArduCopter LAND mode."""
-    t = vehicle
-    m0 = t.link.mark()
-    if t.px4:
+    if target.px4:  # (before the vehicle fixture: its ready-to-arm wait is up to 15 s on real PX4)
         pytest.skip("covered by the boot-phase refusal; PX4 will not enter OFFBOARD without a signal")
+    t = request.getfixturevalue("vehicle")
+    m0 = t.link.mark()
     assert t.set_mode("land").result == mav.MAV_RESULT_ACCEPTED
     assert t.wait_mode(9, 3.0)
     ack = t.arm()

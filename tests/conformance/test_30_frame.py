@@ -7,10 +7,11 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import common as mav
 
 
-def test_local_frame_zero_on_the_ground(vehicle):
+def test_local_frame_zero_on_the_ground(on_ground):
     """LOCAL_POSITION_NED is about the EKF origin near the ground, not a simulation frame: z on the ground is
     within 3 m of 0 and within 1 m of HOME_POSITION.z.  (Real PX4 SIH's z on the ground drifted: +2.3 m when
     first ready to arm, -0.25 m and +1.46 m after landings; the ground is where home is, not at z = 0.)"""
+    vehicle = on_ground
     lp = vehicle.local()
     assert abs(lp.z) < 3.0, f"z = {lp.z:.2f} m on the ground"
     hp = vehicle.link.messages("HOME_POSITION", cond=vehicle.link.from_vehicle)
@@ -21,9 +22,10 @@ def test_local_frame_zero_on_the_ground(vehicle):
     assert abs(gp.relative_alt) < 1000, f"relative_alt {gp.relative_alt} mm on the ground"
 
 
-def test_home_position(vehicle):
+def test_home_position(on_ground):
     """HOME_POSITION on request: ACCEPTED and answered; home lies on the ground level of the local frame
     (its z within 1 m of the landed vehicle's) and at the ground's altitude AMSL."""
+    vehicle = on_ground
     link = vehicle.link
     m0 = link.mark()
     ack = link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION)

@@ -23,7 +23,7 @@ def test_duration_run_exits_0_and_writes_a_readable_tlog(tmp_path):
                          capture_output=True, text=True, timeout=90, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     err = out.stderr
-    assert "listening on udp 0.0.0.0:14587" in err and "listening on udp 0.0.0.0:18577" in err
+    assert "listening on udp 127.0.0.1:14587" in err and "listening on udp 127.0.0.1:18577" in err
     assert "stopped at t=2.000 s" in err
     conn = mavutil.mavlink_connection(str(log), dialect="common")
     types = {}

@@ -1,5 +1,5 @@
 """MAVSDK 4.1.0 (pinned in pyproject's test extra) flies the mock on PX4 SITL's default ports: discovery on
-udpin://0.0.0.0:14540, telemetry, arming, offboard with attitude-rate setpoints, and the vehicle doing what
+udpin://127.0.0.1:14540, telemetry, arming, offboard with attitude-rate setpoints, and the vehicle doing what
 it was told; stopping offboard puts PX4 in Hold."""
 
 from __future__ import annotations
@@ -9,6 +9,8 @@ import math
 import time
 
 import pytest
+
+pytestmark = pytest.mark.fixed_ports  # PX4 SITL's API port 14540, which a real PX4 of the session also uses
 
 mavsdk = pytest.importorskip("mavsdk")
 if mavsdk.__version__ != "4.1.0":  # the API and wire behaviour these tests rely on
@@ -55,10 +57,10 @@ async def _fly(hover: float) -> dict:
     r = {}
     config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
     async with Mavsdk(config) as m:
-        await m.add_any_connection("udpin://0.0.0.0:14540")
+        await m.add_any_connection("udpin://127.0.0.1:14540")
         t0 = time.monotonic()
         system = await m.first_autopilot(timeout_s=10.0)
-        assert system is not None, "MAVSDK found no autopilot on udpin://0.0.0.0:14540"
+        assert system is not None, "MAVSDK found no autopilot on udpin://127.0.0.1:14540"
         r["discovery_s"] = time.monotonic() - t0
         tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
         r["armed0"] = await _first(tel.subscribe_armed())

@@ -48,6 +48,7 @@ def test_px4_default_ports_follow_px4_rc_mavlink():
     assert px4_default_links(12)[0].remote[1] == 14549  # PX4: one API port for instances above 9
 
 
+@pytest.mark.fixed_ports
 def test_heartbeat_at_1hz_from_compid_1_on_the_default_ports():
     api = connect("udpin:127.0.0.1:14540")
     gcs = connect("udpin:127.0.0.1:14550")

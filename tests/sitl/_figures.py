@@ -15,6 +15,10 @@ import numpy as np
 
 from offboard.report.load import read_log_csv
 
+#: the user_properties name under which a test leaves text for the run's terminal summary (tests/conftest.py's
+#: pytest_terminal_summary prints it; under xdist the property travels from the worker with the report)
+FIGURES_PROPERTY = "summary"
+
 
 def _mission(run_dir: str, metrics: dict):
     log = read_log_csv(Path(run_dir) / "controller.csv")

@@ -22,9 +22,10 @@ from pathlib import Path
 import pytest
 from real_sitl import skip_reason
 
+from offboard.metrics import band_key, settled_within
 from offboard.runtime.app import FlyOptions, fly
 
-from _figures import comparison_figure
+from _figures import FIGURES_PROPERTY, comparison_figure
 
 ROOT = Path(__file__).resolve().parents[2]
 FIRST_FLIGHT = str(ROOT / "configs/missions/first_flight.yaml")
@@ -32,17 +33,18 @@ QGC_PLAN = str(ROOT / "tests/e2e/data/short_survey.plan")
 
 pytestmark = [pytest.mark.real_sitl, pytest.mark.slow]
 
-#: the issue's "Must show" figures (max error after settling [m], RMS over the last half [m], heading error
-#: p95 [rad], fraction of the mission with the body-rate limit active)
+#: the issue's "Must show" figures: max error after settling [m] (``settled_within_m``: |e| inside that band
+#: from a time in the mission's first half to its end, offboard/metrics.py settled_within), RMS over the last
+#: half [m], heading error p95 [rad], fraction of the mission with the body-rate limit active
 THRESHOLDS = {
-    "px4": {"max_error_after_settle_m": 0.10, "rmse_last_half_m": 0.05, "heading_error_p95_rad": 0.1,
+    "px4": {"settled_within_m": 0.10, "rmse_last_half_m": 0.05, "heading_error_p95_rad": 0.1,
             "rate_limit_active_fraction": 0.05},
-    "ardupilot": {"max_error_after_settle_m": 0.05, "heading_error_p95_rad": 0.1,
+    "ardupilot": {"settled_within_m": 0.05, "heading_error_p95_rad": 0.1,
                   "rate_limit_active_fraction": 0.05},
 }
 LAND = {"px4": "AUTO.LAND", "ardupilot": "LAND"}
-FIGURES = ("rmse_last_half_m", "max_error_after_settle_m", "settling_time_s", "heading_error_p95_rad",
-           "rate_limit_active_fraction", "mass_estimate")
+FIGURES = ("rmse_last_half_m", "max_error_after_settle_m", "settling_time_s", "settled_0.1_m_at_s",
+           "settled_0.15_m_at_s", "heading_error_p95_rad", "rate_limit_active_fraction", "mass_estimate")
 
 
 def _fly(sitl, run_dir: Path, **kw) -> dict:
@@ -52,6 +54,8 @@ def _fly(sitl, run_dir: Path, **kw) -> dict:
                          plots=True, progress=False, **kw))
     m = res.metrics
     m["_run_dir"] = str(run_dir)
+    for b in ("0.1", "0.15"):  # the claims' bands, as rows of the figures table
+        m[f"settled_{b}_m_at_s"] = (m.get("settling_time_by_band_s") or {}).get(b)
     return m
 
 
@@ -63,10 +67,19 @@ def _clean_handback(m: dict, autopilot: str) -> None:
     assert f["final_armed"] is False  # landed and disarmed by the autopilot
 
 
+def _mission_s(m: dict) -> float:
+    return {s["segment"]: s["duration_s"] for s in m["fly"]["plan"]}["mission"]
+
+
 def _within(m: dict, autopilot: str) -> list[str]:
     """The Must-show figures this flight misses (empty: all met)."""
     out = []
     for k, lim in THRESHOLDS[autopilot].items():
+        if k == "settled_within_m":
+            if not settled_within(m, lim, _mission_s(m)):
+                ts = m["settling_time_by_band_s"][band_key(lim)]
+                out.append(f"settled within {lim:g} m at {ts} s (by half the {_mission_s(m):g} s mission)")
+            continue
         v = m.get(k)
         if v is None or not v <= lim:
             out.append(f"{k} = {v} (limit {lim})")
@@ -85,14 +98,15 @@ def _table(title: str, cols: dict) -> str:
     return "\n".join(lines)
 
 
-def _report(capsys, text: str, path: Path, cols: dict, figure: tuple | None = None) -> None:
-    """Print the figures side by side, keep them as JSON, and draw (title, {label: metrics}) into a PNG."""
+def _report(request, text: str, path: Path, cols: dict, figure: tuple | None = None) -> None:
+    """Show the figures side by side at the end of the run (the root conftest's terminal summary prints every
+    test's FIGURES_PROPERTY, from whichever xdist worker ran it), keep them as JSON, and draw
+    (title, {label: metrics}) into a PNG."""
     path.write_text(json.dumps({k: {f: m.get(f) for f in FIGURES} for k, m in cols.items()}, indent=1))
     if figure is not None:
         png = comparison_figure(figure[0], figure[1], path.with_suffix(".png"))
         text += f"\n  figure: {png}"
-    with capsys.disabled():
-        print("\n" + text, flush=True)
+    request.node.user_properties.append((FIGURES_PROPERTY, text))
 
 
 def test_the_real_tier_is_not_skipped_where_ci_has_the_autopilots():
@@ -107,7 +121,12 @@ def test_the_real_tier_is_not_skipped_where_ci_has_the_autopilots():
 @pytest.fixture(scope="module")
 def px4_flights(real_px4, tmp_path_factory):
     """Right after the autopilot's start: the default first flight (the app waits for the estimate), then PX4's
-    own position controller on the same plan."""
+    own position controller on the same plan.  If this session's PX4 has been used already (the conformance
+    suite runs first on the same boot), it is restarted: the first flight must meet an estimate that is not yet
+    valid."""
+    if real_px4.used:
+        real_px4.restart()
+    real_px4.used = True
     d = tmp_path_factory.mktemp("real_px4")
     return {"asmc": _fly(real_px4, d / "asmc"), "px4": _fly(real_px4, d / "px4", controller="px4")}
 
@@ -131,9 +150,9 @@ def test_px4_own_position_controller_flies_the_same_plan_and_hands_back(px4_flig
     assert [s["segment"] for s in p["fly"]["plan"]] == [s["segment"] for s in a["fly"]["plan"]]
 
 
-def test_px4_asmc_meets_the_must_show_and_is_no_worse_than_px4s_own(px4_flights, capsys, tmp_path):
+def test_px4_asmc_meets_the_must_show_and_is_no_worse_than_px4s_own(px4_flights, request, tmp_path):
     a, p = px4_flights["asmc"], px4_flights["px4"]
-    _report(capsys, _table("real PX4 SIH, default first flight: ASMC vs PX4's position controller",
+    _report(request, _table("real PX4 SIH, default first flight: ASMC vs PX4's position controller",
                            {"ASMC (offboard)": a, "PX4 (--controller px4)": p}), tmp_path / "real_px4_tracking.json",
             {"asmc": a, "px4": p},
             ("Real PX4 v1.15 SIH, first flight (no config): ASMC vs PX4's position controller",
@@ -162,9 +181,9 @@ def test_arducopter_first_flight_and_qgc_plan_hand_back_cleanly(arducopter_fligh
     assert "take-off by the autopilot" in " | ".join(arducopter_flights["ardupilot"]["fly"]["events"])
 
 
-def test_arducopter_meets_the_must_show_beside_its_own_position_controller(arducopter_flights, capsys, tmp_path):
+def test_arducopter_meets_the_must_show_beside_its_own_position_controller(arducopter_flights, request, tmp_path):
     f = arducopter_flights
-    _report(capsys, _table("real ArduCopter SITL: ASMC (first flight, QGC plan) vs ArduCopter's GUIDED position "
+    _report(request, _table("real ArduCopter SITL: ASMC (first flight, QGC plan) vs ArduCopter's GUIDED position "
                            "controller (first flight)",
                            {"ASMC first": f["asmc"], "ASMC .plan": f["plan"], "GUIDED pos": f["ardupilot"]}),
             tmp_path / "real_arducopter_tracking.json", f,

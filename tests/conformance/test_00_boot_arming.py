@@ -1,7 +1,9 @@
 """Arming while the autopilot is still booting (EKF without a position): refused with a reason in a
-STATUSTEXT, not ACCEPTED and then something else.  Runs first among the tests that arm, so that on the real
-autopilots it falls inside their boot phase; skipped when the target is already ready (e.g. another test
-module booted it earlier in the session)."""
+STATUSTEXT, not ACCEPTED and then something else.  The first module, so that on the real autopilots it falls
+inside their boot phase (a real PX4 starts its state streams 30-60 s after its first HEARTBEAT, about when it is
+ready: test_01, which waits for them, used to take the whole boot); skipped when the target is already ready
+(e.g. the mock's 1 s boot phase).  It asks for no stream (fixture ``unasked``): test_01 then still sees the
+autopilot's defaults."""
 
 from __future__ import annotations
 
@@ -9,7 +11,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 
-def test_arm_refused_before_position_estimate(boot):
+def test_arm_refused_before_position_estimate(unasked):
+    boot = unasked
     if boot.ready():
         pytest.skip(f"{boot.name} is already ready to arm ({boot.since_start():.0f} s after start)")
     if boot.ardupilot:  # GUIDED needs a position estimate: what a companion computer arms in

@@ -1,8 +1,10 @@
-"""What the autopilot sends on a fresh client link before the client asks for anything.  First module, so
-that nothing has been requested on the link yet (the ``boot`` fixture of later modules asks for the
-streams a client needs)."""
+"""What the autopilot sends on a fresh client link before the client asks for anything.  Before every module
+that asks (the ``boot`` fixture of later modules asks for the streams a client needs; test_00 asks for none),
+so that nothing has been requested on the autopilot's link yet."""
 
 from __future__ import annotations
+
+import time
 
 import pytest
 
@@ -13,6 +15,8 @@ UNASKED = {"px4": ["GLOBAL_POSITION_INT", "SYS_STATUS", "LOCAL_POSITION_NED", "G
            "ardupilot": []}
 # (ATTITUDE: real PX4 v1.15 sent it unasked in one run and not within 30 s in another: not claimed)
 ALL = sorted(UNASKED["px4"])
+#: how long a link must have been open, with nothing asked, before "never sent unasked" is concluded [s]
+QUIET_S = 3.0
 
 
 @pytest.mark.parametrize("msg", ALL)
@@ -29,9 +33,12 @@ def test_default_streams(target, msg):
         assert link.wait(msg, 90.0 if target.real else 5.0, since=0, cond=link.from_vehicle) is not None, \
             f"{target.name}: no {msg} without asking"
     else:
-        m0 = link.mark()
-        if target.px4:  # wait until PX4 streams at all, then look for msg
+        # absent: nothing of msg since the link opened, over at least QUIET_S (one window for all the
+        # parametrized messages of this module's link, not QUIET_S each)
+        start = link.opened_at
+        if target.px4:  # PX4 streams nothing at first: the window starts when it streams at all
             link.wait("GLOBAL_POSITION_INT", 30.0 if target.real else 5.0, since=0, cond=link.from_vehicle)
-            m0 = link.mark()
-        link.wait(msg, 3.0, since=m0, cond=link.from_vehicle)
-        assert not link.messages(msg, m0, cond=link.from_vehicle), f"{msg} sent unasked"
+            first = link.timed("GLOBAL_POSITION_INT", 0, cond=link.from_vehicle)
+            start = first[0].t if first else time.monotonic()
+        time.sleep(max(0.0, start + QUIET_S - time.monotonic()))
+        assert not link.messages(msg, 0, cond=link.from_vehicle), f"{msg} sent unasked"
