@@ -60,6 +60,7 @@ import itertools
 import logging
 import math
 import socket
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -447,6 +448,7 @@ class MockServer:
         self._stop_req: asyncio.Event | None = None
         self._done = False
         self._running = False
+        self._start_signal: list[int] = []  # SIGINT/SIGTERM numbers received while starting (run())
 
     # ---------------------------------------------------------------------------------------------
     # public read-only views
@@ -862,6 +864,8 @@ class MockServer:
             from sitl_mock.warmup import warm_up
 
             warm_up(self.vehicle_params, self.config.personality)  # no JIT compile once the clock runs
+            if self._start_signal:  # a start-up signal whose exception the compiler swallowed (run())
+                raise _StartInterrupted(self._start_signal[0])
             await self._open()
         except BaseException as e:
             self._start_error = e
@@ -1118,7 +1122,7 @@ class MockServer:
         start at once (exit code 130 / 143); once serving, it asks for the orderly stop."""
         import signal
 
-        start_signal = []
+        start_signal = self._start_signal
 
         def on_signal(signum, frame):
             loop, ev = self._loop, self._stop_req
@@ -1128,6 +1132,15 @@ class MockServer:
                 start_signal.append(int(signum))
                 raise _StartInterrupted(signum)
 
+        # The signal's exception can land in a C callback of the JIT compiler (llvmlite's object-cache notify),
+        # which cannot raise: Python reports it as "unraisable" with a traceback and goes on.  The signal is
+        # remembered; serve() acts on it after the warm-up.  Only that report is silenced.
+        default_hook = sys.unraisablehook
+
+        def quiet_start_signal(unraisable):
+            if not isinstance(unraisable.exc_value, _StartInterrupted):
+                default_hook(unraisable)
+
         old = {}
         for sig in (signal.SIGINT, signal.SIGTERM):
             try:
@@ -1135,6 +1148,7 @@ class MockServer:
             except (ValueError, OSError):  # not the main thread
                 pass
         log.info("starting: warming up the numeric kernels, then opening the links (Ctrl-C stops it)")
+        sys.unraisablehook = quiet_start_signal
         try:
             asyncio.run(self.serve())
         except BaseException as e:
@@ -1147,6 +1161,7 @@ class MockServer:
             if not isinstance(e, KeyboardInterrupt):
                 raise
         finally:
+            sys.unraisablehook = default_hook
             for sig, h in old.items():
                 signal.signal(sig, h)
         return 0

@@ -327,6 +327,7 @@ class _Signals:
         self.seq = None
         self.received: str | None = None
         self._old: dict = {}
+        self._unraisable = None  # the unraisable hook install() replaced
 
     def install(self) -> None:
         if threading.current_thread() is not threading.main_thread():
@@ -336,6 +337,20 @@ class _Signals:
                 self._old[sig] = signal.signal(sig, self._on)
             except (ValueError, OSError):
                 pass
+        # The exception can land in a C callback of the JIT compiler (llvmlite's object-cache notify), which
+        # cannot raise: Python reports it as "unraisable" with a traceback and the compile goes on.  The signal
+        # is remembered (``received``) and acted on by check() after each warm-up; only that report is silenced.
+        self._unraisable = sys.unraisablehook
+        sys.unraisablehook = self._quiet_start_signal
+
+    def _quiet_start_signal(self, unraisable) -> None:
+        if not isinstance(unraisable.exc_value, StartupInterrupted):
+            self._unraisable(unraisable)
+
+    def check(self) -> None:
+        """Raise StartupInterrupted for a start-up signal whose exception was swallowed (see install)."""
+        if self.received is not None and self.seq is None:
+            raise StartupInterrupted(self.received)
 
     def flying(self, seq, aio) -> None:
         self.seq, self.aio = seq, aio
@@ -355,6 +370,9 @@ class _Signals:
             except (ValueError, OSError):
                 pass
         self._old.clear()
+        if self._unraisable is not None:
+            sys.unraisablehook = self._unraisable
+            self._unraisable = None
 
 
 def _process_start() -> float:
@@ -520,6 +538,7 @@ async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -
             url = own_mock.url
         if not warmed:
             warm_controller()
+        signals.check()
     except BaseException:
         _failed_start(own_mock if mock is None else None, tlog, events_f, run_dir, created)
         raise
@@ -568,6 +587,7 @@ async def _fly(opts: FlyOptions, out, mock, t_start: float, signals: _Signals) -
     aio = asyncio.get_running_loop()
     try:
         _warm_up(ctl, make_plan, sc)
+        signals.check()
     except BaseException:
         _failed_start(own_mock if mock is None else None, tlog, events_f, run_dir, created)
         raise

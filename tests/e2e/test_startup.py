@@ -155,6 +155,45 @@ def test_offboard_fly_start_up_signal_decides_the_outcome_even_when_the_interrup
     assert not (tmp_path / "run").exists()
 
 
+def _signal_swallowed_by_a_c_callback(sig):
+    """The other thing that happened under load in CI: the start-up signal's exception was raised inside a C
+    callback of the JIT compiler (llvmlite's object-cache notify), which cannot raise: Python reported it as
+    "unraisable" (a traceback on stderr) and the compile went on."""
+    import ctypes
+
+    @ctypes.CFUNCTYPE(None)
+    def callback():
+        os.kill(os.getpid(), sig)
+        time.sleep(2.0)  # the handler raises here, inside the callback
+
+    callback()
+
+
+def test_sitl_mock_start_up_signal_swallowed_by_the_compiler_still_stops_the_start_quietly(monkeypatch, capfd):
+    from sitl_mock import warmup
+    from sitl_mock.server import MockServer, ServerConfig
+
+    monkeypatch.setattr(warmup, "warm_up", lambda *a, **k: _signal_swallowed_by_a_c_callback(signal.SIGINT))
+    monkeypatch.setattr(sys, "unraisablehook", sys.__unraisablehook__)  # as in a plain process (not pytest's)
+    srv = MockServer(ServerConfig(links=[f"udpin://127.0.0.1:{_free_udp_port()}"], duration_s=3.0))
+    assert srv.run() == 128 + signal.SIGINT  # not 0 after serving its 3 s: the start stopped
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+
+
+def test_offboard_fly_start_up_signal_swallowed_by_the_compiler_still_stops_before_the_flight(
+        tmp_path, monkeypatch, capfd):
+    from offboard.runtime import app
+
+    monkeypatch.setattr(app, "warm_up_controller", lambda ctl: _signal_swallowed_by_a_c_callback(signal.SIGTERM))
+    monkeypatch.setattr(sys, "unraisablehook", sys.__unraisablehook__)  # as in a plain process (not pytest's)
+    with pytest.raises(app.StartupInterrupted, match="SIGTERM"):
+        fly(FlyOptions(run_dir=str(tmp_path / "run"), plots=False, progress=False, lockstep=True))
+    assert not (tmp_path / "run").exists()  # nothing flown
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+
+
 @pytest.mark.slow
 def test_sitl_mock_stops_at_a_signal_while_it_serves(tmp_path):
     port = _free_udp_port()
