@@ -45,11 +45,33 @@ def band_key(band: float) -> str:
     return f"{band:g}"
 
 
+def settled_at(m: dict, band: float) -> float | None:
+    """The settling time [s] of a metrics dict for ``band`` [m] (one of CLAIM_BANDS_M), None if never."""
+    return (m.get("settling_time_by_band_s") or {}).get(band_key(band))
+
+
 def settled_within(m: dict, band: float, duration_s: float) -> bool:
     """The claim "max error after settling <= band" [m] for a metrics dict of a run of ``duration_s`` [s]: |e|
     entered the band and stayed in it to the end, from a time in the first half of the run."""
-    ts = (m.get("settling_time_by_band_s") or {}).get(band_key(band))
+    ts = settled_at(m, band)
     return ts is not None and ts <= 0.5 * duration_s
+
+
+def missed_targets(m: dict, targets: dict, duration_s: float) -> list[str]:
+    """The targets a metrics dict of a run of ``duration_s`` [s] misses, one line each (empty: all met).
+    ``targets``: ``settled_within_m`` -> B [m] (the claim "max error after settling <= B", settled_within) and
+    any figure of the dict -> its upper limit (e.g. ``rmse_last_half_m``: 0.05); a missing figure misses."""
+    out = []
+    for k, lim in targets.items():
+        if k == "settled_within_m":
+            if not settled_within(m, lim, duration_s):
+                out.append(f"not settled within {lim:g} m by half the {duration_s:g} s run "
+                           f"(settled at {settled_at(m, lim)} s)")
+            continue
+        v = m.get(k)
+        if v is None or not v <= lim:
+            out.append(f"{k} = {v} (limit {lim})")
+    return out
 
 
 def _f(x) -> float | None:

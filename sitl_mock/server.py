@@ -1122,7 +1122,8 @@ class MockServer:
         start at once (exit code 130 / 143); once serving, it asks for the orderly stop."""
         import signal
 
-        start_signal = self._start_signal
+        start_signal = self._start_signal  # (serve() reads it too)
+        start_signal.clear()
 
         def on_signal(signum, frame):
             loop, ev = self._loop, self._stop_req

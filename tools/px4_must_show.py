@@ -39,7 +39,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from real_sitl import RealSITL, skip_reason  # noqa: E402
 
-from offboard.metrics import settled_within
+from offboard.metrics import missed_targets, settled_at
 from offboard.runtime.app import FlyOptions, fly  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,24 +49,20 @@ FIGURES = ("rmse_last_half_m", "max_error_after_settle_m", "settling_time_s", "s
            "settled_0.15_m_at_s", "heading_error_p95_rad", "rate_limit_active_fraction", "mass_estimate")
 
 
-def missed_targets(kind: str, m: dict, mission_s: float) -> list[str]:
-    """Issue 10's PX4 SIH targets this flight misses (empty: all met).  sih1.6: m-hat within 10 % of 1.6 kg and
-    max error after settling <= 0.15 m; every other flight: max error after settling <= 0.10 m, RMS over the
-    last half <= 0.05 m, heading error p95 <= 0.1 rad, rate limit active <= 5 %.  "Max error after settling
-    <= B" is offboard.metrics.settled_within: |e| inside B from a time in the mission's first half to its end."""
-    out = []
-    band = 0.15 if kind == "sih1.6" else 0.10
-    if not settled_within(m, band, mission_s):
-        out.append(f"not settled within {band:g} m by mid-mission")
-    if kind == "sih1.6":
-        mh = m.get("mass_estimate")
-        if mh is None or abs(mh - 1.6) > 0.16:
-            out.append(f"m-hat {mh} kg")
-        return out
-    for k, lim in (("rmse_last_half_m", 0.05), ("heading_error_p95_rad", 0.1), ("rate_limit_active_fraction", 0.05)):
-        v = m.get(k)
-        if v is None or not v <= lim:
-            out.append(f"{k} {v} > {lim}")
+#: issue 10's PX4 SIH targets (offboard.metrics.missed_targets); sih1.6 also wants m-hat within 10 % of 1.6 kg
+TARGETS = {"settled_within_m": 0.10, "rmse_last_half_m": 0.05, "heading_error_p95_rad": 0.1,
+           "rate_limit_active_fraction": 0.05}
+TARGETS_SIH16 = {"settled_within_m": 0.15}
+
+
+def flight_misses(kind: str, m: dict, mission_s: float) -> list[str]:
+    """The targets this flight misses (empty: all met)."""
+    if kind != "sih1.6":
+        return missed_targets(m, TARGETS, mission_s)
+    out = missed_targets(m, TARGETS_SIH16, mission_s)
+    mh = m.get("mass_estimate")
+    if mh is None or abs(mh - 1.6) > 0.16:
+        out.append(f"m-hat {mh} kg (1.6 kg +- 10 %)")
     return out
 
 
@@ -139,10 +135,10 @@ def fly_one(kind: str, url: str, run_dir: Path) -> dict:
             print(f"SIH_MASS -> {set_px4_param(url, 'SIH_MASS', 1.0):g} kg", flush=True)
     m = res.metrics
     f = m.get("fly", {})
-    by_band = m.get("settling_time_by_band_s") or {}
-    m["settled_0.1_m_at_s"], m["settled_0.15_m_at_s"] = by_band.get("0.1"), by_band.get("0.15")
+    for b in (0.10, 0.15):
+        m[f"settled_{b:g}_m_at_s"] = settled_at(m, b)
     mission_s = {s["segment"]: s["duration_s"] for s in f.get("plan", [])}.get("mission", 0.0)
-    return {**{k: m.get(k) for k in FIGURES}, "missed_targets": missed_targets(kind, m, mission_s),
+    return {**{k: m.get(k) for k in FIGURES}, "missed_targets": flight_misses(kind, m, mission_s),
             "ok": m.get("ok"), "outcome": f.get("outcome"),
             "handed_back_to": f.get("handed_back_to"), "final_armed": f.get("final_armed"),
             "max_error_mission_m": f.get("max_error_mission_m"), "run_dir": str(run_dir)}

@@ -348,8 +348,9 @@ class _Signals:
             self._unraisable(unraisable)
 
     def check(self) -> None:
-        """Raise StartupInterrupted for a start-up signal whose exception was swallowed (see install)."""
-        if self.received is not None and self.seq is None:
+        """Raise StartupInterrupted for a start-up signal whose exception was swallowed (see install); called
+        before the flight only."""
+        if self.received is not None:
             raise StartupInterrupted(self.received)
 
     def flying(self, seq, aio) -> None:

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 from real_sitl import skip_reason
 
-from offboard.metrics import band_key, settled_within
+from offboard.metrics import missed_targets, settled_at
 from offboard.runtime.app import FlyOptions, fly
 
 from _figures import FIGURES_PROPERTY, comparison_figure
@@ -54,8 +54,8 @@ def _fly(sitl, run_dir: Path, **kw) -> dict:
                          plots=True, progress=False, **kw))
     m = res.metrics
     m["_run_dir"] = str(run_dir)
-    for b in ("0.1", "0.15"):  # the claims' bands, as rows of the figures table
-        m[f"settled_{b}_m_at_s"] = (m.get("settling_time_by_band_s") or {}).get(b)
+    for b in (0.10, 0.15):  # the claims' bands, as rows of the figures table
+        m[f"settled_{b:g}_m_at_s"] = settled_at(m, b)
     return m
 
 
@@ -73,17 +73,7 @@ def _mission_s(m: dict) -> float:
 
 def _within(m: dict, autopilot: str) -> list[str]:
     """The Must-show figures this flight misses (empty: all met)."""
-    out = []
-    for k, lim in THRESHOLDS[autopilot].items():
-        if k == "settled_within_m":
-            if not settled_within(m, lim, _mission_s(m)):
-                ts = m["settling_time_by_band_s"][band_key(lim)]
-                out.append(f"settled within {lim:g} m at {ts} s (by half the {_mission_s(m):g} s mission)")
-            continue
-        v = m.get(k)
-        if v is None or not v <= lim:
-            out.append(f"{k} = {v} (limit {lim})")
-    return out
+    return missed_targets(m, THRESHOLDS[autopilot], _mission_s(m))
 
 
 def _table(title: str, cols: dict) -> str:
@@ -146,7 +136,7 @@ def test_px4_own_position_controller_flies_the_same_plan_and_hands_back(px4_flig
     assert p["controller"] == "px4" and p["output"] == "position_target"
     # the same plan (anchored anew at its own arming point): the same segments, the same mission
     seg = {s["segment"]: s["duration_s"] for s in a["fly"]["plan"]}
-    assert {s["segment"]: s["duration_s"] for s in p["fly"]["plan"]}["mission"] == seg["mission"]
+    assert _mission_s(p) == seg["mission"]
     assert [s["segment"] for s in p["fly"]["plan"]] == [s["segment"] for s in a["fly"]["plan"]]
 
 

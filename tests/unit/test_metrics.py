@@ -7,6 +7,7 @@ import pytest
 
 from offboard.metrics import (
     CLAIM_BANDS_M,
+    missed_targets,
     settled_within,
     settling_time,
     tracking_metrics,
@@ -65,3 +66,13 @@ def test_settling_late_in_the_run_does_not_meet_a_claim():
     assert 5.5 < m["settling_time_by_band_s"]["0.05"] <= 6.0
     assert not settled_within(m, 0.05, 10.0)
     assert settled_within(m, 0.10, 10.0)
+
+
+def test_missed_targets_names_each_target_a_run_misses():
+    m = _metrics(_trace(0.13, 0.07))
+    m["rmse_last_half_m"] = 0.04
+    assert missed_targets(m, {"settled_within_m": 0.10, "rmse_last_half_m": 0.05}, 10.0) == []
+    missed = missed_targets(m, {"settled_within_m": 0.05, "rmse_last_half_m": 0.03, "heading_error_p95_rad": 0.1},
+                            10.0)
+    assert len(missed) == 3 and missed[0].startswith("not settled within 0.05 m")
+    assert "rmse_last_half_m = 0.04 (limit 0.03)" in missed and "heading_error_p95_rad = None (limit 0.1)" in missed
