@@ -114,19 +114,24 @@ def _nonneg3(sec: Section, key: str) -> list[float]:
     return v
 
 
-ESTIMATOR_KEYS = ("rate_hz", "delay_s", "pos_noise_m", "pos_walk_m", "pos_walk_tau_s", "vel_noise_m_s",
-                  "vel_walk_m_s", "vel_walk_tau_s", "att_noise_rad")
+ESTIMATOR_KEYS = ("rate_hz", "delay_s", "pos_walk_m", "pos_walk_tau_s", "vel_noise_m_s",
+                  "vel_walk_tau_s", "coupled_walk_tau_s", "att_noise_rad", "att_walk_tau_s")
+#: per-axis estimator values: a list of 3 or one number for every axis
+ESTIMATOR_VECTOR_KEYS = ("pos_noise_m", "vel_walk_m_s", "coupled_walk_m", "att_walk_rad", "gyro_noise_rad_s")
 
 
 def _estimator(sec: Section) -> dict:
     """The vehicle's estimator output model (sitl_mock/estimator.py), every value >= 0 (time constants > 0)."""
-    sec.check_keys(set(ESTIMATOR_KEYS) | {"gyro_noise_rad_s"})
+    sec.check_keys(set(ESTIMATOR_KEYS) | set(ESTIMATOR_VECTOR_KEYS))
     out: dict = {}
     for k in ESTIMATOR_KEYS:
         if sec.has(k):
-            out[k] = sec.positive(k) if k in ("rate_hz", "pos_walk_tau_s", "vel_walk_tau_s") else sec.number(k, lo=0.0)
-    if sec.has("gyro_noise_rad_s"):
-        out["gyro_noise_rad_s"] = tuple(_nonneg3(sec, "gyro_noise_rad_s"))
+            out[k] = sec.positive(k) if k in ("rate_hz", "pos_walk_tau_s", "vel_walk_tau_s", "coupled_walk_tau_s",
+                                                "att_walk_tau_s") \
+                else sec.number(k, lo=0.0)
+    for k in ESTIMATOR_VECTOR_KEYS:
+        if sec.has(k):
+            out[k] = tuple(_nonneg3(sec, k))
     return out
 
 

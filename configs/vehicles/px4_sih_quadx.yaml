@@ -12,9 +12,17 @@ gravity_m_s2: 9.80665                   # CONSTANTS_ONE_G
 drag_n_s_m: [1.0, 1.0, 1.0]             # SIH_KDV: SIH's aerodynamic force is -KDV v (isotropic, so body = world)
 angular_drag_n_m_s_rad: [0.025, 0.025, 0.025]  # SIH_KDW: SIH's aerodynamic moment is -KDW w
 ground_z_m: 0.0                         # the vehicle boots on the ground at the EKF origin (local z = 0)
-estimator:                              # what EKF2 publishes on the SIH (sitl_mock/estimator.py; the rest: its defaults)
-  vel_walk_m_s: 0.12                    # velocity error wander: 3-13 cm/s measured at rest, 0.1-0.33 m/s of
-                                        # d(position)/dt - velocity in flight (docs/setup.md): the error the app sees
+estimator:                              # what EKF2 publishes on this SIH in flight (sitl_mock/estimator.py; the rest:
+                                        # the at-rest defaults). Fitted 2026-12-24 to 15 real SIH flights by
+                                        # tools/estimator_consistency.py, checked against the truth (tools/px4_groundtruth.py)
+  pos_noise_m: [0.0003, 0.0003, 0.0001] # white: d = dP/dt - v above 1 Hz was 0.04-0.08 / 0.01-0.04 m/s
+  vel_walk_m_s: [0.14, 0.29, 0.075]     # d's 1 s mean: 0.04-0.20 / 0.18-0.36 / 0.02-0.25 m/s (N / E / D)
+  vel_walk_tau_s: 0.6                   # d's correlation time ~1.2 s
+  coupled_walk_m: [0.015, 0.015, 0.012] # position and velocity together: the vertical force command spread 0.25-0.43 N
+  coupled_walk_tau_s: 0.3               # the velocity error's 0.8-2 Hz part against the truth, 0.017-0.025 m/s
+  att_noise_rad: 0.0001
+  att_walk_rad: [0.009, 0.009, 0.12]    # the attitude turned 0.004 (roll/pitch) and 0.015-0.055 rad (heading) in 1 s
+  att_walk_tau_s: 2.0                   #   beyond the published rates
 physics_hz: 1000
 motors:
   arm_length_m: 0.2828                  # SIH_L_ROLL = SIH_L_PITCH = 0.2 m moment arm; quad-X arms at 45 deg: 0.2 * sqrt(2)

@@ -15,8 +15,8 @@ from _harness import Sim, ack_of  # noqa: E402
 from flightdata.state import VehicleState
 from sitl_mock.estimator import Estimator, EstimatorModel
 
-QUIET = EstimatorModel(pos_noise_m=0, pos_walk_m=0, vel_noise_m_s=0, vel_walk_m_s=0, att_noise_rad=0,
-                       gyro_noise_rad_s=(0, 0, 0), boot_s=0.0)
+QUIET = EstimatorModel(pos_noise_m=0, pos_walk_m=0, vel_noise_m_s=0, vel_walk_m_s=0, coupled_walk_m=0,
+                       att_noise_rad=0, att_walk_rad=0, gyro_noise_rad_s=(0, 0, 0), boot_s=0.0)
 
 
 def _moving(t):
@@ -56,7 +56,71 @@ def test_noise_has_the_configured_size_and_is_seeded():
     assert np.array_equal(err, np.array([s.p - [ts, 0, 0] for _, ts, s in b]))  # same seed, same noise
     assert 0.005 < float(np.std(err)) < 0.08  # a few cm of wander, as measured on the SIH
     step = np.diff(err[::8], axis=0)  # one estimator sample to the next
-    assert float(np.std(step)) < 0.01  # ... but only mm from sample to sample
+    assert float(np.std(step)) < 0.01  # ... but only mm from sample to sample (at rest: 1-2 mm)
+
+
+def _walk_series(model, seconds=400.0):
+    """The published errors of a vehicle at rest, one row per estimator sample: position, velocity, and the
+    (roll, pitch, yaw) of the published attitude; the vehicle rolled 0.3 rad and yawed 1 rad."""
+    roll, yaw = 0.3, 1.0
+    q = np.array([math.sin(roll / 2) * math.cos(yaw / 2), math.sin(roll / 2) * math.sin(yaw / 2),
+                  math.cos(roll / 2) * math.sin(yaw / 2), math.cos(roll / 2) * math.cos(yaw / 2)])
+    est, rows = Estimator(model), []
+    for k in range(int(seconds * 125)):
+        t = k / 125.0
+        est.observe(t, VehicleState.make(t, q=q))
+        s = est.output(t)[1]
+        x, y, z, w = s.q
+        rows.append([*s.p, *s.v, math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+                     math.asin(2 * (w * y - z * x)), math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))])
+    out = np.array(rows)
+    out[:, 6:9] -= [roll, 0.0, yaw]
+    return out
+
+
+def _sih_in_flight(**kw) -> EstimatorModel:
+    """The PX4 SIH vehicle file's estimator (its in-flight fit) over the PX4 personality's defaults."""
+    from flightdata.airframe import load_vehicle
+
+    sih = load_vehicle(Path(__file__).resolve().parents[2] / "configs/vehicles/px4_sih_quadx.yaml")
+    return dataclasses.replace(EstimatorModel.measured("px4", sih.estimator, boot_s=0.0), **kw)
+
+
+def test_the_sih_vehicle_wanders_per_axis_and_smoothly_as_ekf2_did_in_flight():
+    """The figures fitted to the real SIH in flight (module docstring): velocity wander per NED axis, the 1 s
+    mean of d = dP/dt - v near those figures and little above 1 Hz; the heading wanders 0.015-0.055 rad in 1 s;
+    the wander is about the world axes (a yaw walk leaves a tilted vehicle's roll and pitch alone)."""
+    m = _sih_in_flight(att_noise_rad=0.0, seed=3)
+    e = _walk_series(m)
+    assert np.allclose(np.std(e[:, 3:6], axis=0), m.vel_walk_m_s, rtol=0.25)
+    d = np.diff(e[:, 0:3], axis=0) * 125.0 - 0.5 * (e[1:, 3:6] + e[:-1, 3:6])
+    mean_1s = np.array([np.convolve(d[:, i], np.ones(125) / 125, "valid") for i in range(3)]).T
+    fast = d[62:62 + len(mean_1s)] - mean_1s
+    slow_rms, fast_rms = np.sqrt(np.mean(mean_1s ** 2, 0)), np.sqrt(np.mean(fast ** 2, 0))
+    assert np.allclose(slow_rms, [0.13, 0.27, 0.07], rtol=0.25)  # the real SIH's, per axis
+    assert np.all(fast_rms[:2] < 0.08) and fast_rms[2] < 0.03  # real: 0.04-0.08 and 0.01-0.04 m/s
+    heading_1s = e[125:, 8] - e[:-125, 8]
+    assert 0.015 < float(np.sqrt(np.mean(heading_1s ** 2))) < 0.06  # 0.05 on this seed
+    assert float(np.std(e[:, 8])) > 0.04  # a heading wander of several centiradians
+    tilt_only = dataclasses.replace(m, vel_walk_m_s=0.0, pos_walk_m=0.0, att_walk_rad=(0.0, 0.0, 0.08))
+    e = _walk_series(tilt_only, 60.0)
+    assert float(np.std(e[:, 8])) > 0.02 and float(np.max(np.abs(e[:, 6:8]))) < 1e-9
+
+
+def test_the_coupled_wander_moves_position_and_velocity_together():
+    """An inertial-like error: the published velocity is the published position's derivative, so d = dP/dt - v
+    does not see it, while position and velocity wander (the controller feels it as an acceleration)."""
+    m = dataclasses.replace(QUIET, coupled_walk_m=(0.015, 0.015, 0.012), coupled_walk_tau_s=0.3, seed=5)
+    e = _walk_series(m, 200.0)
+    assert np.allclose(np.std(e[:, 0:3], axis=0), m.coupled_walk_m, rtol=0.25)
+    dp = np.diff(e[:, 0:3], axis=0) * 125.0
+    assert np.allclose(dp, e[1:, 3:6], atol=1e-9)  # v is exactly the sample-to-sample derivative of p
+    assert float(np.std(e[:, 3:6])) > 0.02  # and it is not small: ~0.03 m/s
+
+
+def test_a_scalar_wander_is_the_same_on_every_axis():
+    m = EstimatorModel(vel_walk_m_s=0.1, att_walk_rad=0.02)
+    assert m.vel_walk_m_s == (0.1, 0.1, 0.1) and m.att_walk_rad == (0.02, 0.02, 0.02)
 
 
 def test_boot_phase_drifts_then_jumps_back_when_gps_is_fused():
@@ -77,7 +141,9 @@ def test_ideal_model_is_the_state_as_it_is():
 
 
 @pytest.mark.parametrize("bad", [dict(rate_hz=0.0), dict(delay_s=-1.0), dict(pos_noise_m=float("nan")),
-                                 dict(pos_walk_tau_s=0.0), dict(gyro_noise_rad_s=(0.1, -1.0, 0.0))])
+                                 dict(pos_walk_tau_s=0.0), dict(gyro_noise_rad_s=(0.1, -1.0, 0.0)),
+                                 dict(vel_walk_m_s=(0.1, float("nan"), 0.1)), dict(att_walk_rad=(0.1, 0.1)),
+                                 dict(att_walk_tau_s=0.0)])
 def test_bad_model_is_refused_naming_the_field(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         Estimator(EstimatorModel(**bad))
@@ -123,15 +189,24 @@ def test_vehicle_file_carries_its_estimator_and_bad_values_name_the_field(tmp_pa
 
     root = Path(__file__).resolve().parents[2]
     sih = load_vehicle(root / "configs/vehicles/px4_sih_quadx.yaml")
-    assert sih.estimator == {"vel_walk_m_s": 0.12}
-    srv = MockServer(ServerConfig(vehicle=sih, links=["udpin://127.0.0.1:0"], status_interval_s=0))
-    assert srv.autopilot.estimator.m.vel_walk_m_s == 0.12 and srv.autopilot.estimator.m.rate_hz == 125.0
+    assert sih.estimator["vel_walk_m_s"] == (0.14, 0.29, 0.075) and sih.estimator["coupled_walk_m"][2] == 0.012
     data = yaml.safe_load((root / "configs/vehicles/px4_sih_quadx.yaml").read_text())
-    data["estimator"]["pos_walk_tau_s"] = 0
-    bad = tmp_path / "v.yaml"
-    bad.write_text(yaml.safe_dump(data))
-    with pytest.raises(ConfigError, match=r"estimator.pos_walk_tau_s: must be > 0"):
-        load_vehicle(bad)
+    data["estimator"] = {"vel_walk_m_s": [0.1, 0.2, 0.05], "att_walk_rad": 0.01, "delay_s": 0.01}
+    good = tmp_path / "good.yaml"
+    good.write_text(yaml.safe_dump(data))
+    veh = load_vehicle(good)
+    srv = MockServer(ServerConfig(vehicle=veh, links=["udpin://127.0.0.1:0"], status_interval_s=0))
+    m = srv.autopilot.estimator.m
+    assert m.vel_walk_m_s == (0.1, 0.2, 0.05) and m.att_walk_rad == (0.01, 0.01, 0.01) and m.delay_s == 0.01
+    assert m.rate_hz == 125.0 and m.pos_walk_m == EstimatorModel.px4_sih().pos_walk_m  # the rest: the default
+    for key, value, why in (("pos_walk_tau_s", 0, r"estimator.pos_walk_tau_s: must be > 0"),
+                            ("vel_walk_m_s", [0.1, -0.2, 0.0], r"estimator.vel_walk_m_s\[1\]: must be >= 0"),
+                            ("att_walk_rad", [0.1, 0.1], r"estimator.att_walk_rad: expected a list of 3")):
+        data["estimator"] = {key: value}
+        bad = tmp_path / "v.yaml"
+        bad.write_text(yaml.safe_dump(data))
+        with pytest.raises(ConfigError, match=why):
+            load_vehicle(bad)
 
 
 def test_each_personality_flies_on_its_real_autopilots_measured_estimator():
@@ -151,7 +226,7 @@ def test_each_personality_flies_on_its_real_autopilots_measured_estimator():
         models[personality] = srv.autopilot.estimator.m
     assert models["px4"].rate_hz == 125.0 and models["px4"].pos_walk_m == 0.03
     ac = models["ardupilot"]
-    assert ac.rate_hz is None and ac.pos_walk_m < 0.001 and ac.vel_walk_m_s < 0.001 and ac.pos_noise_m < 0.001
+    assert ac.rate_hz is None and ac.pos_walk_m < 0.001 and max(ac.vel_walk_m_s) < 0.001 and max(ac.pos_noise_m) < 0.001
     # at rest, the 1 s mean of its position wanders by under 1 mm, as the real EKF3's did (0.2-0.7 mm)
     est, out = Estimator(dataclasses.replace(ac, boot_s=0.0)), []
     for k in range(20000):
