@@ -112,9 +112,11 @@ def test_setpoint_types_and_limits(vehicle):
                f"within 0.6 m after {time.monotonic() - t0:.1f} s" if near is not None
                else f"{err:.2f} m from the setpoint after 6 s")
 
-        # velocity: 1 m/s north for 2.5 s
+        # velocity: 1 m/s north for 3 s, judged over the last second (real PX4 SIH read a mean of 0.70 m/s over
+        # 1.5-2.5 s in one loaded CI run: its velocity controller's acceleration and jerk limits, and EKF2's
+        # velocity error of 0.1-0.2 m/s, docs/mock.md)
         link.stream(lambda: link.local_sp(link.VEL_MASK, vel=(1.0, 0.0, 0.0)), 20.0)
-        time.sleep(1.5)
+        time.sleep(2.0)
         m0 = link.mark()
         time.sleep(1.0)
         vx = [m.vx for m in _samples(t, "LOCAL_POSITION_NED", m0)]

@@ -267,7 +267,10 @@ def test_ten_percent_loss_each_way(tmp_path):
                                                                down=LinkFaultSpec(loss=0.1)))
     m = res.metrics
     assert m["ok"], (m["failure"], m["fly"]["events"])
-    assert m["fly"]["handed_back_to"] == "AUTO.LAND" and m["fly"]["final_mode"] == "OFFBOARD" and not srv.autopilot.armed and not srv.vehicle.crashed
+    # disarmed on the ground whichever mode it ends in: PX4 returns to OFFBOARD after the landing's disarm, unless
+    # a hand-back retry, sent while the disarm's HEARTBEAT was lost, arrives after it (AUTO.LAND; one CI run)
+    assert m["fly"]["handed_back_to"] == "AUTO.LAND" and m["fly"]["final_mode"] in ("OFFBOARD", "AUTO.LAND")
+    assert not srv.autopilot.armed and not srv.vehicle.crashed and m["fly"]["final_armed"] is False
     faults = srv.stats()["faults"]
     assert faults["0:up"]["dropped"] > 300 and faults["0:down"]["dropped"] > 300
     assert m["rmse_last_half_m"] < 0.03 and m["fly"]["max_error_mission_m"] < 0.1
