@@ -116,6 +116,8 @@ def _nonneg3(sec: Section, key: str) -> list[float]:
 
 ESTIMATOR_KEYS = ("rate_hz", "delay_s", "pos_walk_m", "pos_walk_tau_s", "vel_noise_m_s",
                   "vel_walk_tau_s", "coupled_walk_tau_s", "att_noise_rad", "att_walk_tau_s")
+#: the estimator's rate and time constants: > 0 (the rest >= 0)
+ESTIMATOR_POSITIVE_KEYS = ("rate_hz", "pos_walk_tau_s", "vel_walk_tau_s", "coupled_walk_tau_s", "att_walk_tau_s")
 #: per-axis estimator values: a list of 3 or one number for every axis
 ESTIMATOR_VECTOR_KEYS = ("pos_noise_m", "vel_walk_m_s", "coupled_walk_m", "att_walk_rad", "gyro_noise_rad_s")
 
@@ -126,9 +128,7 @@ def _estimator(sec: Section) -> dict:
     out: dict = {}
     for k in ESTIMATOR_KEYS:
         if sec.has(k):
-            out[k] = sec.positive(k) if k in ("rate_hz", "pos_walk_tau_s", "vel_walk_tau_s", "coupled_walk_tau_s",
-                                                "att_walk_tau_s") \
-                else sec.number(k, lo=0.0)
+            out[k] = sec.positive(k) if k in ESTIMATOR_POSITIVE_KEYS else sec.number(k, lo=0.0)
     for k in ESTIMATOR_VECTOR_KEYS:
         if sec.has(k):
             out[k] = tuple(_nonneg3(sec, k))

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightdata.state import VehicleState
+from sitl_mock.rotations import quat_mul, quat_normalize
 
 
 @dataclass(frozen=True)
@@ -133,6 +134,11 @@ class EstimatorModel:
             v = getattr(self, name)
             if len(v) != 3 or not all(math.isfinite(g) and g >= 0 for g in v):
                 raise ValueError(f"estimator {name} must be 3 numbers >= 0, got {v!r}")
+
+
+def _small_rotation(half_angle: np.ndarray) -> np.ndarray:
+    """The unnormalized quaternion [h, 1] of a small rotation by 2 h [rad] (first order; normalize the product)."""
+    return np.array([half_angle[0], half_angle[1], half_angle[2], 1.0])
 
 
 def _smooth_walk(u: np.ndarray, w: np.ndarray, std, tau_s: float, dt: float, n: np.ndarray):
@@ -248,21 +254,12 @@ class Estimator:
             v = v + (self._cw - cw0) / dt
         q = s.q
         if m.att_noise_rad > 0:  # q (x) exp(e / 2), first order, renormalized: a small random rotation
-            ex, ey, ez = (0.5 * m.att_noise_rad * n[12], 0.5 * m.att_noise_rad * n[13],
-                          0.5 * m.att_noise_rad * n[14])
-            x, y, z, w = (float(c) for c in s.q)
-            q = np.array([w * ex + x + y * ez - z * ey, w * ey + y + z * ex - x * ez,
-                          w * ez + z + x * ey - y * ex, w - x * ex - y * ey - z * ez])
-            q /= math.sqrt(float(q @ q))
+            q = quat_normalize(quat_mul(q, _small_rotation(0.5 * m.att_noise_rad * n[12:15])))
         w_ = s.w + self._gyro * self.rng.standard_normal(3) if self._gyro_on else s.w
         if self._att_walk_on:  # exp(a / 2) (x) q: the wander a rotates the estimate about the world axes
             self._au, self._aw = _smooth_walk(self._au, self._aw, self._att_walk, m.att_walk_tau_s, dt,
                                               self.rng.standard_normal(3))
-            ax, ay, az = (0.5 * float(a) for a in self._aw)
-            x, y, z, w = (float(c_) for c_ in q)
-            q = np.array([ax * w + x + ay * z - az * y, ay * w + y + az * x - ax * z,
-                          az * w + z + ax * y - ay * x, w - ax * x - ay * y - az * z])
-            q /= math.sqrt(float(q @ q))
+            q = quat_normalize(quat_mul(_small_rotation(0.5 * self._aw), q))
         if ts < m.boot_s:  # dead reckoning before the GPS fusion: the horizontal position drifts away
             p = p + self._drift_dir * (m.boot_drift_m_s * ts)
         elif not self._fused:

@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from offboard.math.rotations import quat_conj, quat_mul, quat_normalize
+
 MISSION_SEGMENT = 3  # the segment index of "mission" in controller.csv (climb, transfer, settle, mission, ...)
 BANDS_HZ = ((0.0, 0.3), (0.3, 0.8), (0.8, 2.0), (2.0, 5.0), (5.0, 1e9))
 
@@ -48,13 +50,6 @@ def load_controller_csv(path: Path) -> dict[str, np.ndarray]:
         except ValueError:
             continue
     return cols
-
-
-def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz])
 
 
 def band_rms(x: np.ndarray, dt: float) -> list[float]:
@@ -81,17 +76,16 @@ def consistency(c: dict[str, np.ndarray]) -> dict:
     n1 = max(1, round(1.0 / dt))
     slow = np.array([np.convolve(d[:, i], np.ones(n1) / n1, "valid") for i in range(3)]).T
     fast = d[n1 // 2:n1 // 2 + len(slow)] - slow
-    q = np.c_[c["q_x"], c["q_y"], c["q_z"], c["q_w"]][new].T
+    q = np.ascontiguousarray(np.c_[c["q_x"], c["q_y"], c["q_z"], c["q_w"]][new].T)
     w = np.c_[c["w_x"], c["w_y"], c["w_z"]][new]
     att = []
     for s0 in range(0, len(t) - n1, max(1, n1 // 2)):
-        qi = q[:, s0].copy()
+        qi = np.ascontiguousarray(q[:, s0])
         for j in range(s0, s0 + n1):  # integrate the published body rates from the window's first attitude
             rot = 0.5 * (w[j] + w[j + 1]) * (t[j + 1] - t[j])
             dq = np.r_[0.5 * rot, 1.0]
-            qi = _qmul(qi, dq / np.linalg.norm(dq))
-            qi /= np.linalg.norm(qi)
-        e = _qmul(q[:, s0 + n1], qi * np.array([-1.0, -1.0, -1.0, 1.0]))  # published (x) integrated^-1: world
+            qi = quat_normalize(quat_mul(qi, dq))
+        e = quat_mul(q[:, s0 + n1], quat_conj(qi))  # published (x) integrated^-1: the leftover, world axes
         att.append(2.0 * np.sign(e[3]) * e[:3])
     tm = c["t"][mis]
     half = tm > tm[0] + 0.5 * (tm[-1] - tm[0])

@@ -29,6 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+from offboard.link.frames import from_mavlink_quat
+from offboard.math.rotations import quat_to_euler
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from estimator_consistency import (
     BANDS_HZ,
@@ -89,12 +92,10 @@ class Recorder:
                     self._ref = (lat, lon, alt)
                 n = (lat - self._ref[0]) * EARTH_R_M
                 e = (lon - self._ref[1]) * EARTH_R_M * math.cos(self._ref[0])
-                w, x, y, z = m.attitude_quaternion
                 self.truth.append([rx, n, e, -(alt - self._ref[2]), m.vx * 0.01, m.vy * 0.01,
-                                   m.vz * 0.01, x, y, z, w])
+                                   m.vz * 0.01, *from_mavlink_quat(m.attitude_quaternion)])
             else:
-                w, x, y, z = m.q
-                self.est.append([m.time_usec * 1e-6, m.x, m.y, m.z, m.vx, m.vy, m.vz, x, y, z, w])
+                self.est.append([m.time_usec * 1e-6, m.x, m.y, m.z, m.vx, m.vy, m.vz, *from_mavlink_quat(m.q)])
                 self.est_rx.append(rx)
 
     def stop(self) -> None:
@@ -111,8 +112,8 @@ class Recorder:
 
 
 def _yaw(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = q.T
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    """Yaw [rad] of each row of q ([x, y, z, w], body -> NED)."""
+    return np.array([quat_to_euler(np.ascontiguousarray(r))[2] for r in q])
 
 
 def truth_lag_s(truth: np.ndarray, est: np.ndarray, t0: float, t1: float) -> float:

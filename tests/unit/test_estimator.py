@@ -2,7 +2,6 @@
 and how the personalities publish it (ODOMETRY, ESTIMATOR_STATUS, EKF_STATUS_REPORT, arming refusals)."""
 
 import dataclasses
-import math
 import sys
 from pathlib import Path
 
@@ -14,6 +13,7 @@ from _harness import Sim, ack_of  # noqa: E402
 
 from flightdata.state import VehicleState
 from sitl_mock.estimator import Estimator, EstimatorModel
+from sitl_mock.rotations import quat_from_euler, quat_to_euler
 
 QUIET = EstimatorModel(pos_noise_m=0, pos_walk_m=0, vel_noise_m_s=0, vel_walk_m_s=0, coupled_walk_m=0,
                        att_noise_rad=0, att_walk_rad=0, gyro_noise_rad_s=(0, 0, 0), boot_s=0.0)
@@ -63,16 +63,13 @@ def _walk_series(model, seconds=400.0):
     """The published errors of a vehicle at rest, one row per estimator sample: position, velocity, and the
     (roll, pitch, yaw) of the published attitude; the vehicle rolled 0.3 rad and yawed 1 rad."""
     roll, yaw = 0.3, 1.0
-    q = np.array([math.sin(roll / 2) * math.cos(yaw / 2), math.sin(roll / 2) * math.sin(yaw / 2),
-                  math.cos(roll / 2) * math.sin(yaw / 2), math.cos(roll / 2) * math.cos(yaw / 2)])
+    q = quat_from_euler(roll, 0.0, yaw)
     est, rows = Estimator(model), []
     for k in range(int(seconds * 125)):
         t = k / 125.0
         est.observe(t, VehicleState.make(t, q=q))
         s = est.output(t)[1]
-        x, y, z, w = s.q
-        rows.append([*s.p, *s.v, math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
-                     math.asin(2 * (w * y - z * x)), math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))])
+        rows.append([*s.p, *s.v, *quat_to_euler(np.asarray(s.q, dtype=float))])
     out = np.array(rows)
     out[:, 6:9] -= [roll, 0.0, yaw]
     return out
