@@ -37,8 +37,8 @@ controller:
     asmc:
       c: 1.302                                           # w_p / (2 x 0.8)
       k_s: 3.333                                         # 2 x 0.8 x w_p x m, w_p = roll/pitch bandwidth / 2 = 2.08 rad/s
-      k_omega: 9.415                                     # torque output only (unused with output: rates)
-      k_q: 9.415                                         # m g / (0.25 x roll/pitch bandwidth): coupling gain T/k_q = 0.25 x bandwidth
+      k_omega: 18.83                                     # torque output only (unused with output: rates)
+      k_q: 18.83                                         # m g / (0.125 x roll/pitch bandwidth): coupling gain T/k_q = 0.125 x bandwidth
       k_beta: [8.333, 8.333, 3.274]                      # 2 x attitude bandwidth, at most 20
       gamma: 0.16                                        # 0.16 x m
       alpha: 0                                           # inertia adaptation: torque output only
@@ -47,6 +47,7 @@ controller:
       gamma_d: 2.777                                     # m (k_s / m / (2 x 1))^2: the estimate loop damped at 1
       gamma_drag: 5.554                                  # 2 gamma_d = gamma_d / (0.71 m/s)^2
       velocity_tau_s: 0.1                                # below 1 / (2 pi tau) the loop's velocity follows the estimated position's derivative
+      heading_tau_s: 0.1                                 # the yaw-rate command feeds forward how fast the estimated heading turns beyond the gyro
 thrust_model:
   max_thrust_n: 19.61                                    # m g / MPC_THR_HOVER (hover thrust m g at 0.5)
   curve_factor: 0                                        # the autopilot linearizes its motors (see the header)

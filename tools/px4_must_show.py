@@ -15,7 +15,9 @@ so the app waits for the estimate):
 - ``tau0``: the scenario ``offboard setup`` writes for this vehicle with rule 8 (velocity consistency,
   docs/setup.md) switched off (``velocity_tau_s: 0``), flown with ``--config``: what rule 8 is worth;
   ``tau<T>`` (e.g. ``tau0.05``): the same with ``velocity_tau_s: T`` [s]; ``gdrag<G>`` (e.g. ``gdrag2.78``):
-  the same with ``gamma_drag: G`` [kg/m^2] (rule 7's drag-estimate rate);
+  the same with ``gamma_drag: G`` [kg/m^2] (rule 7's drag-estimate rate); ``kq<K>``: ``k_q: K`` [N] (rule 6's
+  coupling gain T / k_q); ``m08`` before any of them (e.g.
+  ``m08tau0``): the same from ``offboard setup --mass-kg 0.8``;
 - ``sih_yaml``: ``--config configs/px4_sih.yaml`` on this PX4, and ``mock_sih_yaml``: the same scenario on the
   bundled mock in real time (no ``--connect``), for issue 12's side-by-side of the mock and the real SIH.
 
@@ -89,30 +91,38 @@ def set_px4_param(url: str, name: str, value: float, timeout_s: float = 20.0) ->
         conn.close()
 
 
-def _scenario_with(url: str, out: Path, gain: str, value: float) -> str:
-    """The scenario ``offboard setup`` writes for the vehicle at ``url``, with controller.gains.asmc.<gain> set."""
+def _scenario_with(url: str, out: Path, gain: str, value, mass_kg: float | None = None) -> str:
+    """The scenario ``offboard setup`` writes for the vehicle at ``url`` (with ``--mass-kg`` when given), with
+    controller.gains.asmc.<gain> set to ``value``."""
     from offboard.cli import main
 
-    if main(["setup", "--connect", url, "--out", str(out), "--timeout", "90"]) != 0:
+    mass = ["--mass-kg", str(mass_kg)] if mass_kg is not None else []
+    if main(["setup", "--connect", url, "--out", str(out), "--timeout", "90", *mass]) != 0:
         raise RuntimeError("offboard setup failed")
     sc = yaml.safe_load(out.read_text())
-    sc["controller"]["gains"]["asmc"][gain] = float(value)
+    sc["controller"]["gains"]["asmc"][gain] = value
     out.write_text(yaml.safe_dump(sc, sort_keys=False))
     return str(out)
 
 
-VARIANTS = {"tau": "velocity_tau_s", "gdrag": "gamma_drag"}  # flight-name prefix -> the gain it sets
+VARIANTS = {"tau": "velocity_tau_s", "gdrag": "gamma_drag", "kq": "k_q"}  # flight-name prefix -> the gain it sets
+MASS_PREFIX = "m08"  # a variant flown with --mass-kg 0.8 (e.g. m08tau0): the mass0.8 flight with one gain changed
 
 
-def _variant(kind: str) -> tuple[str, float] | None:
-    """(gain, value) of a ``tau<T>`` / ``gdrag<G>`` flight, None for any other name."""
+def _variant(kind: str) -> tuple[str, float, float | None] | None:
+    """(gain, value, mass guess) of a ``[m08]tau<T>`` / ``[m08]gdrag<G>`` / ``[m08]kq<K>`` flight, None for any
+    other name."""
+    mass = 0.8 if kind.startswith(MASS_PREFIX) else None
+    rest = kind[len(MASS_PREFIX):] if mass is not None else kind
     for prefix, gain in VARIANTS.items():
-        if kind.startswith(prefix):
+        if rest.startswith(prefix):
             try:
-                value = float(kind[len(prefix):])
+                value = float(rest[len(prefix):])
             except ValueError:
                 return None
-            return (gain, value) if value >= 0.0 else None
+            if value < 0.0:
+                return None
+            return gain, value, mass
     return None
 
 
@@ -123,8 +133,8 @@ def fly_one(kind: str, url: str, run_dir: Path) -> dict:
     elif kind == "sih1.6":
         print(f"SIH_MASS -> {set_px4_param(url, 'SIH_MASS', 1.6):g} kg", flush=True)
     elif _variant(kind) is not None:
-        gain, value = _variant(kind)
-        kw = {"config": _scenario_with(url, run_dir.parent / f"px4_sih_{run_dir.name}.yaml", gain, value)}
+        gain, value, mass = _variant(kind)
+        kw = {"config": _scenario_with(url, run_dir.parent / f"px4_sih_{run_dir.name}.yaml", gain, value, mass)}
     elif kind in ("sih_yaml", "mock_sih_yaml"):
         kw = {"config": str(ROOT / "configs/px4_sih.yaml")}
     try:

@@ -17,6 +17,8 @@ derivation (its eq. numbers, "A1".."A12", are used below).  In short, with R = R
             (A11) I_hat_dot = Proj(-alpha [diag(Omega) S(Omega)^T X - diag(X) S(Omega~) R(Q~)^T Omega_d
                                         + diag(X) R(Q~)^T Omega_d_dot + diag(X) beta_dot])
             (A12) body-rate output: Omega_c = R(Q~)^T Omega_d + beta   (the rate that makes X = 0)
+            (A18) minus delta_hat e3: the rate the estimated heading turns beyond the published yaw rate
+                  (offboard/control/heading_consistency.py; zero when off)
 
 Omega_d, Omega_d_dot and beta_dot are analytic (docs/theory.md, "Derivatives"): F_dot and F_ddot follow from
 differentiating (A3) along the model  v_dot = g e3 - T R(Q) e3 / m_hat  (certainty equivalence: the unknown
@@ -35,8 +37,9 @@ import numpy as np
 from numba import njit
 
 from offboard.config import Section
-from offboard.control.base import REC_LEN, REC_VBIAS, Command, Controller, ControllerSetup
-from offboard.control.record import write_force_estimates, write_status
+from offboard.control.base import REC_HOFF, REC_VBIAS, Command, Controller, ControllerSetup, checked_record_length
+from offboard.control.heading_consistency import ConsistentHeading
+from offboard.control.record import write_attitude_terms, write_force_estimates, write_status
 from offboard.control.saturation import clamp_body_rates, clamp_each
 from offboard.control.velocity_consistency import ConsistentVelocity
 from offboard.control.thrust_attitude import force_to_attitude, jet_clip_norm, limit_force
@@ -59,7 +62,7 @@ E_LEN = 10
 # layout of the kernel's flat output array
 # out[0:REC_LEN] is the diagnostics record (offboard/control/base.py REC_*)
 # out[O_WD:O_LEN] internals: Omega_d, Omega_d_dot (desired frame), beta, beta_dot, F_dot
-O_WD = REC_LEN
+O_WD = checked_record_length(55, __name__)  # = REC_LEN, a literal: numba caches this file's kernel with it
 O_LEN = O_WD + 15
 
 
@@ -82,6 +85,9 @@ class ASMCGains:
     velocity_tau_s [s]: time constant of the velocity-consistency correction (A17,
     offboard/control/velocity_consistency.py): below 1/(2 pi tau) the position loop's velocity follows the
     derivative of the estimated position; 0 = off (the estimator's velocity as it is).
+    heading_tau_s [s]: time constant of the heading-consistency feed-forward (A18,
+    offboard/control/heading_consistency.py): the rate command subtracts the rate at which the estimated
+    heading turns beyond the published yaw rate, low-passed with it; 0 = off.
     """
 
     c: float = 0.2
@@ -97,13 +103,14 @@ class ASMCGains:
     gamma_d: float = 5.0
     gamma_drag: float = 1.0
     velocity_tau_s: float = 0.0
+    heading_tau_s: float = 0.0
 
     @staticmethod
     def from_section(sec: Section | None, adapt_default: bool = True) -> "ASMCGains":
         if sec is None:
             return ASMCGains(adapt=adapt_default)
         sec.check_keys({"c", "k_s", "k_omega", "k_q", "k_beta", "gamma", "alpha", "s_max", "coupling_max",
-                        "adapt", "gamma_d", "gamma_drag", "velocity_tau_s"})
+                        "adapt", "gamma_d", "gamma_drag", "velocity_tau_s", "heading_tau_s"})
         d = ASMCGains()
 
         def opt_inf(key):
@@ -135,14 +142,16 @@ class ASMCGains:
             gamma_d=sec.number("gamma_d", d.gamma_d, lo=0.0),
             gamma_drag=sec.number("gamma_drag", d.gamma_drag, lo=0.0),
             velocity_tau_s=sec.number("velocity_tau_s", d.velocity_tau_s, lo=0.0, hi=60.0),
+            heading_tau_s=sec.number("heading_tau_s", d.heading_tau_s, lo=0.0, hi=60.0),
         )
 
 
 @njit(cache=True)
-def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
+def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim, w_off):
     """One ASMC update.  rd: the reference sample [p; v; a; j; s] (5, 3); par: parameters (layout P_* above);
     lim = [t_min, t_max, tilt_max, rate_max x3, torque_max x3]; est: the estimates (layout E_* above), updated
-    IN PLACE by the adaptation laws.  Returns the output array (record + internals)."""
+    IN PLACE by the adaptation laws; w_off [rad/s, body]: the rate the estimated attitude turns beyond the
+    published one, subtracted from the body-rate command (A18).  Returns the output array (record + internals)."""
     rp, rv, ra, rj, rs = rd[0], rd[1], rd[2], rd[3], rd[4]
     torque_mode = par[P_TORQUE] > 0.5
     dt = par[P_DT]
@@ -258,7 +267,7 @@ def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
     wxIw = cross(w, Iw)
     a_t = cross(we, wd_b)  # S(Omega~) R(Q~)^T Omega_d
     M = wxIw - I_hat * a_t + I_hat * dwd_b + I_hat * beta_d - k_om * X - k_q * qv  # (A10)
-    rates = wd_b + beta  # (A12)
+    rates = wd_b + beta - w_off  # (A12), (A18)
 
     rate_sat = clamp_body_rates(rates, lim[3], lim[4], lim[5])
     torque_sat = clamp_each(M, lim, 6)
@@ -303,6 +312,7 @@ def _asmc_kernel(p, v, q, w, rd, yaw, yaw_rate, yaw_acc, est, par, lim):
     write_status(out, qe, Fl, m_used, I_used, thrust_sat, tilt_sat, rate_sat, torque_sat,
                  adapting_m or adapting_I or adapting_f, np.nan)
     write_force_estimates(out, d_used, D_used)
+    write_attitude_terms(out, wd_b, kapb[0])
     out[O_WD:O_WD + 3] = wd
     out[O_WD + 3:O_WD + 6] = dwd
     out[O_WD + 6:O_WD + 9] = beta
@@ -350,6 +360,8 @@ class ASMC(Controller):
         self._est = np.empty(E_LEN)
         self._out = np.zeros(O_LEN)
         self._vel = ConsistentVelocity(gn.velocity_tau_s)
+        self._heading = ConsistentHeading(gn.heading_tau_s)
+        self._w_off = np.zeros(3)
         self.reset(None)
 
     # estimates, inspectable
@@ -385,6 +397,7 @@ class ASMC(Controller):
         self._est[E_D:E_D + 3] = self.setup.nominal_force_n
         self._est[E_DRAG:E_DRAG + 3] = self.setup.nominal_drag_n_s_m
         self._vel.reset()
+        self._heading.reset()
 
     @property
     def velocity_bias(self) -> np.ndarray:
@@ -393,10 +406,13 @@ class ASMC(Controller):
 
     def update(self, t: float, state: VehicleState, ref: Reference) -> Command:
         v = self._vel(state.t, state.p, state.v) if self._vel.on else state.v
+        if self._heading.on:
+            self._w_off[2] = self._heading(state.t, state.q, state.w)
         out = _asmc_kernel(state.p, v, state.q, state.w, ref.d, ref.yaw, ref.yaw_rate, ref.yaw_acc,
-                           self._est, self._par, self._lim)
+                           self._est, self._par, self._lim, self._w_off)
         if self._vel.on:
             out[REC_VBIAS] = self._vel.bias
+        out[REC_HOFF] = self._w_off
         self._out = out
         return Command(t, out, self._torque_mode)
 

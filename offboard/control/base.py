@@ -26,13 +26,31 @@ REC_MHAT, REC_IHAT = 27, slice(28, 31)
 REC_THRUST_SAT, REC_TILT_SAT, REC_RATE_SAT, REC_TORQUE_SAT, REC_ADAPTING, REC_LYAPUNOV = 31, 32, 33, 34, 35, 36
 REC_DHAT, REC_DRAG = slice(37, 40), slice(40, 43)
 REC_VBIAS = slice(43, 46)  # the velocity correction the position loop used [m/s, NED] (A17; zero when off)
-REC_LEN = 46
+# the attitude loop's terms (ASMC; zero for the others) [rad/s, body FRD]: the feed-forward R(Q~)^T Omega_d (A7),
+# the coupling sat_kappa((T/k_q) Pi^T sat(S)) (A9) and the heading-consistency rate delta_hat e3 (A18); the
+# body-rate command is omega_d - k_beta q~ + coupling - heading_offset
+REC_WD, REC_CPL, REC_HOFF = slice(46, 49), slice(49, 52), slice(52, 55)
+REC_LEN = 55
+
+
+
+def checked_record_length(n: int, module: str) -> int:
+    """``n``, which a kernel module writes as a literal record length, checked against REC_LEN.  numba caches a
+    kernel per source file and freezes the globals it reads from other modules: a kernel that read REC_LEN
+    from here would keep the old length from its cache after REC_LEN changed.  A literal in the kernel's own
+    file changes that file, and this check at import says where."""
+    if n != REC_LEN:
+        raise ImportError(f"{module}: its record length literal {n} is not REC_LEN = {REC_LEN} "
+                          "(offboard/control/base.py): update the literal there")
+    return n
+
 
 # The record's named columns, as every log (offboard sim, offboard fly's controller.csv, replay, report) stores
 # them: name -> index or slice of the record.  Units: offboard/runtime/csvlog.py UNITS.
 REC_FIELDS = {
     "S": REC_S, "X": REC_X, "q_err": REC_QERR, "q_d": REC_QD, "F": REC_F, "m_hat": REC_MHAT, "I_hat": REC_IHAT,
     "d_hat": REC_DHAT, "drag_hat": REC_DRAG, "v_bias": REC_VBIAS, "thrust_n": REC_THRUST, "rates_cmd": REC_RATES,
+    "omega_d": REC_WD, "coupling": REC_CPL, "heading_offset": REC_HOFF,
     "flags": slice(REC_THRUST_SAT, REC_TORQUE_SAT + 1),
 }
 
@@ -46,6 +64,8 @@ class Diagnostics:
     m_hat [kg], I_hat [kg m^2]: current estimates (nominal values for non-adaptive controllers);
     d_hat [N]: world-frame (NED) force-disturbance estimate; drag_hat [N s/m]: linear-drag estimate per world
     axis (both zero for controllers that have none);
+    omega_d, coupling, heading_offset [rad/s, body FRD]: the ASMC's feed-forward R(Q~)^T Omega_d, its coupling
+    term and the heading-consistency rate it subtracts (A7, A9, A18; zero for the others);
     *_sat: which limit was active; adapting: whether the estimates moved at this step; lyapunov: the
     controller's own Lyapunov value where it has one (NaN otherwise).
     Controllers without a sliding variable report their closest analogue (documented per controller).
@@ -66,6 +86,9 @@ class Diagnostics:
     I_hat = property(lambda self: self.rec[REC_IHAT].copy())
     d_hat = property(lambda self: self.rec[REC_DHAT].copy())
     drag_hat = property(lambda self: self.rec[REC_DRAG].copy())
+    omega_d = property(lambda self: self.rec[REC_WD].copy())
+    coupling = property(lambda self: self.rec[REC_CPL].copy())
+    heading_offset = property(lambda self: self.rec[REC_HOFF].copy())
     thrust_sat = property(lambda self: bool(self.rec[REC_THRUST_SAT] > 0.5))
     tilt_sat = property(lambda self: bool(self.rec[REC_TILT_SAT] > 0.5))
     rate_sat = property(lambda self: bool(self.rec[REC_RATE_SAT] > 0.5))

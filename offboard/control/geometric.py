@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from offboard.config import Section
-from offboard.control.base import REC_LEN, Command, Controller, ControllerSetup
+from offboard.control.base import Command, Controller, ControllerSetup, checked_record_length
 from offboard.control.record import write_status
 from offboard.control.saturation import clamp_body_rates, clamp_each, clamp_scalar
 from offboard.control.thrust_attitude import force_to_attitude, limit_force
@@ -45,7 +45,7 @@ from offboard.math.small import dot3, mtv3
 from offboard.math.rotations import cross, quat_conj, quat_mul, rot_bi
 from offboard.state import Reference, VehicleState
 
-_O_LEN = REC_LEN  # the diagnostics record (offboard/control/base.py REC_*)
+_O_LEN = checked_record_length(55, __name__)  # the diagnostics record (base.py REC_*), a literal for numba's cache
 # 0 T | 1:4 rates | 4:7 torque | 7:11 q_d | 11:14 e | 14:17 S | 17:20 X | 20:24 q_err | 24:27 F
 # 27 m | 28:31 I | 31 thrust_sat | 32 tilt_sat | 33 rate_sat | 34 torque_sat
 

@@ -9,7 +9,8 @@ import numpy as np
 UNITS = {
     "t": "s", "p": "m", "v": "m/s", "q": "", "w": "rad/s", "p_ref": "m", "yaw_ref": "rad", "e": "m",
     "S": "m/s", "X": "rad/s", "q_err": "", "q_d": "", "m_hat": "kg", "I_hat": "kg m^2", "d_hat": "N",
-    "drag_hat": "N s/m", "v_bias": "m/s", "force_true_n": "N", "thrust_n": "N",
+    "drag_hat": "N s/m", "v_bias": "m/s", "omega_d": "rad/s", "coupling": "rad/s", "heading_offset": "rad/s",
+    "force_true_n": "N", "thrust_n": "N",
     "rates_cmd": "rad/s", "torque_nm": "N m", "flags": "", "F": "N", "t_plan": "s", "segment": "", "plan": "",
     "u_thrust": "", "state_age": "s", "latency": "s", "t_state": "s", "tx_seq": "", "t_clock": "s", "predict": "s",
 }

@@ -31,7 +31,8 @@ The rules, in order (SI units; "norm" is the autopilot's normalized command):
 5. Position loop: bandwidth w_p = min(lambda_roll, lambda_pitch) / N_POS, damping ZETA: the closed loop
    e'' + (k_s/m) e' + (k_s/m) c e = 0 gives k_s = 2 ZETA w_p m [N s/m], c = w_p / (2 ZETA) [1/s].
 6. Coupling and adaptation: k_q = m g / (COUPLING lambda_rp) [N] so that the coupling gain T/k_q at hover is
-   COUPLING lambda_rp; gamma = GAMMA_PER_KG m; mass bounds [m / 4, T_usable / g] without a mass guess (wide:
+   COUPLING lambda_rp (1/8 of the bandwidth: the term feeds S straight into the rate command, and a quarter
+   excited a 1.3-1.5 Hz roll/pitch mode on PX4 SIH); gamma = GAMMA_PER_KG m; mass bounds [m / 4, T_usable / g] without a mass guess (wide:
    the ASMC finds m_hat), [m / 2, min(2 m, T_usable / g)] with one, T_usable = HEADROOM x max thrust (the
    heaviest vehicle that still hovers with room to climb and steer); s_max, coupling_max as configs/paper_realistic.
 7. Force-disturbance and drag estimates (docs/theory.md A13-A15): with d_hat' = gamma_d S the loop
@@ -41,6 +42,9 @@ The rules, in order (SI units; "norm" is the autopilot's normalized command):
 8. Velocity consistency (docs/theory.md A17): a navigation filter's velocity and the derivative of its
    position differ (PX4 EKF2 on SIH: 0.1-0.3 m/s), which S = 0 turns into a position error |b| / c; the loop
    follows the position's derivative below 1 / (2 pi VELOCITY_TAU_S): velocity_tau_s = VELOCITY_TAU_S [s].
+9. Heading consistency (docs/theory.md A18): the estimated heading turns beyond the gyro when the estimator
+   corrects it (PX4 EKF2 on SIH: -0.1 rad in 0.3 s as the circle starts), and the yaw rate loop is the slowest
+   inner loop; the command feeds that rate forward, low-passed: heading_tau_s = HEADING_TAU_S [s].
 """
 
 from __future__ import annotations
@@ -59,7 +63,7 @@ HEADROOM = 0.9  # share of the maximum thrust a vehicle may need to hover (the h
 N_SEP = 4.0  # rate-loop crossover / attitude bandwidth (PX4)
 N_POS = 2.0  # attitude bandwidth / position bandwidth
 ZETA = 0.8  # position-loop damping
-COUPLING = 0.25  # coupling gain T / k_q at hover, as a share of the roll/pitch attitude bandwidth
+COUPLING = 0.125  # coupling gain T / k_q at hover, as a share of the roll/pitch attitude bandwidth (rule 6)
 GAMMA_PER_KG = 0.16  # mass adaptation gain per kg of nominal mass [s^3/m^2]: m_hat' = gamma S.h
 K_BETA_MAX = 20.0  # [1/s]: the ideal-plant value; above it the position loop, not the inner loop, limits
 MOTOR_TAU_S = 0.03  # motor lag assumed for the mock vehicle [s]
@@ -71,6 +75,7 @@ ZETA_D = 1.0  # damping of the disturbance-estimate loop
 V_DRAG = math.sqrt(0.5)  # [m/s] speed at which the drag estimate learns as fast as the force estimate
 FORCE_SHARE = 0.3  # |d_hat| bound as a share of the weight (~17 deg of tilt)
 VELOCITY_TAU_S = 0.1  # [s] velocity-consistency time constant (PX4 SIH first flight: 0.062 m RMS, 0.374 m off)
+HEADING_TAU_S = 0.1  # [s] heading-consistency time constant (rule 9)
 
 
 @dataclass
@@ -245,10 +250,13 @@ def design(autopilot: str, params: dict, *, mass_kg: float | None = None, name: 
     # 8. velocity consistency
     tau_v = d.note("controller.gains.asmc.velocity_tau_s", VELOCITY_TAU_S,
                    "below 1 / (2 pi tau) the loop's velocity follows the estimated position's derivative")
+    # 9. heading consistency
+    tau_h = d.note("controller.gains.asmc.heading_tau_s", HEADING_TAU_S,
+                   "the yaw-rate command feeds forward how fast the estimated heading turns beyond the gyro")
 
     gains = {"c": c, "k_s": k_s, "k_omega": k_q, "k_q": k_q, "k_beta": k_beta, "gamma": gamma, "alpha": 0.0,
              "s_max": S_MAX, "coupling_max": COUPLING_MAX, "gamma_d": gamma_d, "gamma_drag": gamma_drag,
-             "velocity_tau_s": tau_v}
+             "velocity_tau_s": tau_v, "heading_tau_s": tau_h}
     vehicle = _mock_vehicle(autopilot, p, m, inertia, arm, t_m, alpha, name)
     d.scenario = {
         "name": name or f"{autopilot}_from_vehicle",

@@ -93,7 +93,7 @@ def test_paper_mission_px4_lockstep_from_the_ground_to_a_disarmed_landing(tmp_pa
     assert counts[("COMMAND_ACK", 1)] >= 3
     header = (res.run_dir / "controller.csv").read_text().split("\n", 1)[0]
     for col in ("e_x [m]", "S_x [m/s]", "X_x [rad/s]", "m_hat [kg]", "I_hat_x [kg m^2]", "thrust_n [N]", "q_d_w",
-                "rates_cmd_x [rad/s]"):
+                "rates_cmd_x [rad/s]", "omega_d_z [rad/s]", "coupling_x [rad/s]"):
         assert col in header
 
 

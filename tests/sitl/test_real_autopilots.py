@@ -148,9 +148,8 @@ def test_px4_asmc_meets_the_must_show_and_is_no_worse_than_px4s_own(px4_flights,
             ("Real PX4 v1.15 SIH, first flight (no config): ASMC vs PX4's position controller",
              {"ASMC": a, "PX4 position controller": p}))
     assert a["rmse_last_half_m"] <= p["rmse_last_half_m"], (a["rmse_last_half_m"], p["rmse_last_half_m"])
-    missed = _within(a, "px4")
-    if missed:  # measured, printed above and kept; the targets stay the issue's (docs/real_autopilots.md)
-        pytest.xfail(f"issue 10 open: PX4 SIH Must-show targets not met yet: {missed}")
+    missed = _within(a, "px4")  # the issue's targets (docs/real_autopilots.md); the figures are printed above
+    assert not missed, f"PX4 SIH Must-show targets missed: {missed}"
 
 
 # ---- ArduCopter SITL ---------------------------------------------------------------------------------------
@@ -180,5 +179,4 @@ def test_arducopter_meets_the_must_show_beside_its_own_position_controller(arduc
             ("Real ArduCopter SITL, first flight: ASMC vs ArduCopter's GUIDED position controller",
              {"ASMC": f["asmc"], "GUIDED position controller": f["ardupilot"]}))
     missed = {k: _within(f[k], "ardupilot") for k in ("asmc", "plan")}
-    if any(missed.values()):  # measured, printed above and kept; the targets stay the issue's
-        pytest.xfail(f"issue 10 open: ArduCopter Must-show targets not met yet: {missed}")
+    assert not any(missed.values()), f"ArduCopter Must-show targets missed: {missed}"

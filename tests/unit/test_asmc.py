@@ -245,3 +245,34 @@ def test_torque_attitude_term_is_minus_k_q_times_the_attitude_error():
         q_errs.append(cmd.diag.q_err[:3])
     assert np.allclose(q_errs[0], q_errs[1]) and abs(q_errs[0][2]) > 0.2  # the heading error, 0.5 rad
     np.testing.assert_allclose(torques[1] - torques[0], -10.0 * q_errs[0], atol=1e-9)
+
+
+def test_logged_attitude_terms_add_up_to_the_rate_command():
+    """The record's feed-forward R(Q~)^T Omega_d (A7) and coupling term (A9) are the ones the command was made
+    of: rates = omega_d - k_beta (.) q~ + coupling (A12), per axis (k_beta per axis), with a coupling that is
+    not zero (a position error) and omega_d the controller's Omega_d turned into the body frame."""
+    from offboard.math.rotations import rot_bi
+
+    kb = (9.0, 8.0, 3.0)
+    ctl = ASMC(setup(rate_hz=250.0, output="rates"), ASMCGains(c=1.3, k_s=3.3, k_q=9.4, k_beta=kb, gamma=0.16))
+    ref = PaperTrajectory().sample(1.0)
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        q = np.array([*rng.normal(0, 0.08, 3), 1.0])
+        st = VehicleState.make(p=ref.p + rng.normal(0, 0.1, 3), v=ref.v + rng.normal(0, 0.2, 3),
+                               q=q / np.linalg.norm(q), w=rng.normal(0, 0.3, 3))
+        cmd = ctl.update(1.0, st, ref)
+        d = cmd.diag
+        assert not d.saturated and np.linalg.norm(d.coupling) > 1e-3
+        np.testing.assert_allclose(cmd.rates, d.omega_d - np.array(kb) * d.q_err[:3] + d.coupling, atol=1e-12)
+        np.testing.assert_allclose(d.omega_d, rot_bi(d.q_err).T @ ctl.internals["omega_d"], atol=1e-12)
+
+
+def test_a_kernels_record_length_literal_is_checked_against_the_layout():
+    """The kernels write the record length as a literal (numba caches per file and would keep an imported
+    REC_LEN from before a change): a literal that no longer matches fails the import, naming the module."""
+    from offboard.control.base import REC_LEN, checked_record_length
+
+    assert checked_record_length(REC_LEN, "offboard.control.pid") == REC_LEN
+    with pytest.raises(ImportError, match=r"offboard\.control\.pid: .* REC_LEN = "):
+        checked_record_length(REC_LEN - 9, "offboard.control.pid")

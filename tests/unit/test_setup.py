@@ -251,4 +251,5 @@ def test_force_gains_scale_with_the_mass_guess_rate_gains_do_not(kind):
     assert g["gamma"] == pytest.approx(0.16 * m, rel=2e-3)
     assert g["gamma_d"] == pytest.approx(m * (g["k_s"] / m / 2) ** 2, rel=3e-3)
     assert g["gamma_drag"] == pytest.approx(2 * g["gamma_d"], rel=2e-3)  # as fast as d_hat at 0.71 m/s
-    assert g["k_q"] == pytest.approx(m * G / (0.25 * g["k_beta"][0] / 2), rel=3e-3)
+    assert g["k_q"] == pytest.approx(m * G / (0.125 * g["k_beta"][0] / 2), rel=3e-3)  # T/k_q = lambda / 8
+    assert g["heading_tau_s"] == 0.1 and g["velocity_tau_s"] == 0.1

@@ -100,11 +100,11 @@ def bench_floors(repeat: int) -> dict:
     ref = PaperTrajectory().sample(0.3)
 
     @njit
-    def ctl_loop(n, p, v, q, w, rd, est, par, lim):
+    def ctl_loop(n, p, v, q, w, rd, est, par, lim, w_off):
         acc = 0.0
         for _ in range(n):
             e = est.copy()
-            acc += _asmc_kernel(p, v, q, w, rd, 0.0, 0.0, 0.0, e, par, lim)[0]
+            acc += _asmc_kernel(p, v, q, w, rd, 0.0, 0.0, 0.0, e, par, lim, w_off)[0]
         return acc
 
     plant = Plant(sc.vehicle, st)
@@ -117,7 +117,7 @@ def bench_floors(repeat: int) -> dict:
             plant_step_kernel(x, aux, pc, u, dterms, dsamp, False, ws, wnoise, 1e-3, work)
         return x[0]
 
-    args_c = (st.p, st.v, st.q, st.w, ref.d, ctl._est, ctl._par, ctl._lim)
+    args_c = (st.p, st.v, st.q, st.w, ref.d, ctl._est, ctl._par, ctl._lim, np.zeros(3))
     args_p = (plant._x.copy(), plant._aux.copy(), plant._pc, u, plant._dterms, plant._dsamp, plant._ws,
               np.zeros((1, 3)), plant._work)
     ctl_loop(10, *args_c)
