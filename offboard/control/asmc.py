@@ -412,7 +412,8 @@ class ASMC(Controller):
                            self._est, self._par, self._lim, self._w_off)
         if self._vel.on:
             out[REC_VBIAS] = self._vel.bias
-        out[REC_HOFF] = self._w_off
+        if self._heading.on:
+            out[REC_HOFF] = self._w_off
         self._out = out
         return Command(t, out, self._torque_mode)
 

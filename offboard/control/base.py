@@ -33,7 +33,6 @@ REC_WD, REC_CPL, REC_HOFF = slice(46, 49), slice(49, 52), slice(52, 55)
 REC_LEN = 55
 
 
-
 def checked_record_length(n: int, module: str) -> int:
     """``n``, which a kernel module writes as a literal record length, checked against REC_LEN.  numba caches a
     kernel per source file and freezes the globals it reads from other modules: a kernel that read REC_LEN

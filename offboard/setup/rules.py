@@ -32,9 +32,10 @@ The rules, in order (SI units; "norm" is the autopilot's normalized command):
    e'' + (k_s/m) e' + (k_s/m) c e = 0 gives k_s = 2 ZETA w_p m [N s/m], c = w_p / (2 ZETA) [1/s].
 6. Coupling and adaptation: k_q = m g / (COUPLING lambda_rp) [N] so that the coupling gain T/k_q at hover is
    COUPLING lambda_rp (1/8 of the bandwidth: the term feeds S straight into the rate command, and a quarter
-   excited a 1.3-1.5 Hz roll/pitch mode on PX4 SIH); gamma = GAMMA_PER_KG m; mass bounds [m / 4, T_usable / g] without a mass guess (wide:
-   the ASMC finds m_hat), [m / 2, min(2 m, T_usable / g)] with one, T_usable = HEADROOM x max thrust (the
-   heaviest vehicle that still hovers with room to climb and steer); s_max, coupling_max as configs/paper_realistic.
+   excited a 1.3-1.5 Hz roll/pitch mode on PX4 SIH); gamma = GAMMA_PER_KG m; mass bounds [m / 4, T_usable / g]
+   without a mass guess (wide: the ASMC finds m_hat), [m / 2, min(2 m, T_usable / g)] with one, T_usable =
+   HEADROOM x max thrust (the heaviest vehicle that still hovers with room to climb and steer); s_max,
+   coupling_max as configs/paper_realistic.
 7. Force-disturbance and drag estimates (docs/theory.md A13-A15): with d_hat' = gamma_d S the loop
    m S' = -k_s S + (d - d_hat) is second order, w_d = sqrt(gamma_d / m); damped at ZETA_D:
    gamma_d = m (k_s / m / (2 ZETA_D))^2 [kg/s^2]; the drag estimate learns as fast at V_DRAG = 0.71 m/s:
